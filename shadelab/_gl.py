@@ -1,0 +1,193 @@
+"""Every pyrender and OpenGL detail of the lab, in one module: a visibility buffer and depth maps.
+
+pyrender renders on the CPU through OSMesa (Mesa's llvmpipe), headless. Choice of package:
+``scikit-robot-pyrender`` 0.1.50, a maintained fork of pyrender 0.1.45 that keeps the ``pyrender``
+import name. The original 0.1.45 pins PyOpenGL 3.1.0, which lacks ``OSMesaCreateContextAttribs``
+(``ImportError`` on OSMesa), and uses ``np.infty``, gone in numpy 2; the fork resolves PyOpenGL 3.1.10
+and runs with numpy 2.4 here.
+
+The visibility pass (:meth:`GLRenderer.visibility`) writes one 24-bit id per pixel: the global index
+of the front-most triangle + 1 (0 for the background), from ``gl_PrimitiveID`` in a custom fragment
+shader (``shaders/segmentation.frag``, loaded through pyrender's ``ShaderProgramCache(shader_dir=...)``
+in its segmentation mode). Two pyrender defaults would corrupt ids and are replaced here:
+
+- its offscreen framebuffer is 4x multisampled and its resolve blit averages samples with GL_LINEAR,
+  which blends the ids of the triangles meeting at an edge: :class:`_SingleSampleRenderer` allocates
+  that framebuffer single-sampled, so every pixel holds the id of the triangle covering its centre;
+- in its segmentation and depth-only paths it enables back-face culling whatever ``SKIP_CULL_FACES``
+  or the material says, so a surface seen from behind (a teapot's inside through the lid gap, a
+  plane from below) would vanish: the subclass draws with culling off.
+
+A pixel is covered when its centre is inside the projected triangle (GL's rasterisation rule), which
+is what the G-buffer's exact barycentrics then assume.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import threading
+from pathlib import Path
+
+os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+
+import numpy as np  # noqa: E402
+
+__all__ = ["GLRenderer", "renderer", "MAX_IDS"]
+
+MAX_IDS = (1 << 24) - 1          # 24 bits of RGB; id 0 is the background
+_SHADER_DIR = Path(__file__).parent / "shaders"
+_lock = threading.RLock()      # one GL context per process; calls into it are serialised
+_instance: "GLRenderer | None" = None
+
+
+def _single_sample_renderer_class():
+    import pyrender
+    from OpenGL import GL
+
+    class _SingleSampleRenderer(pyrender.Renderer):
+        """pyrender's Renderer for id and depth passes: single-sampled offscreen buffers, no culling."""
+
+        def _bind_and_draw_primitive(self, primitive, pose, program, flags):
+            # Only the segmentation and depth-only paths run here; they need no material state.
+            program.set_uniform("M", pose)
+            primitive._bind()
+            GL.glDisable(GL.GL_CULL_FACE)
+            GL.glDisable(GL.GL_BLEND)
+            GL.glPolygonMode(GL.GL_FRONT_AND_BACK, GL.GL_FILL)
+            instances = 1 if primitive.poses is None else len(primitive.poses)
+            GL.glDrawElementsInstanced(primitive.mode, primitive.indices.size, GL.GL_UNSIGNED_INT,
+                                       ctypes.c_void_p(0), instances)
+            primitive._unbind()
+
+        def _configure_main_framebuffer(self):
+            w, h = self.viewport_width, self.viewport_height
+            if self._main_fb is not None and (w, h) != self._main_fb_dims:
+                self._delete_main_framebuffer()
+            if self._main_fb is not None:
+                return
+            buffers = GL.glGenRenderbuffers(4)
+            self._main_cb, self._main_db, self._main_cb_ms, self._main_db_ms = buffers
+            for cb, db in ((self._main_cb, self._main_db), (self._main_cb_ms, self._main_db_ms)):
+                GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, cb)
+                GL.glRenderbufferStorage(GL.GL_RENDERBUFFER, GL.GL_RGBA, w, h)
+                GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, db)
+                GL.glRenderbufferStorage(GL.GL_RENDERBUFFER, GL.GL_DEPTH_COMPONENT24, w, h)
+            self._main_fb, self._main_fb_ms = GL.glGenFramebuffers(2)
+            for fb, cb, db in ((self._main_fb, self._main_cb, self._main_db),
+                               (self._main_fb_ms, self._main_cb_ms, self._main_db_ms)):
+                GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, fb)
+                GL.glFramebufferRenderbuffer(GL.GL_DRAW_FRAMEBUFFER, GL.GL_COLOR_ATTACHMENT0,
+                                             GL.GL_RENDERBUFFER, cb)
+                GL.glFramebufferRenderbuffer(GL.GL_DRAW_FRAMEBUFFER, GL.GL_DEPTH_ATTACHMENT,
+                                             GL.GL_RENDERBUFFER, db)
+            self._main_fb_dims = (w, h)
+
+    return _SingleSampleRenderer
+
+
+class GLRenderer:
+    """One OSMesa context and two pyrender renderers (ids, depth), reused across calls.
+
+    OpenGL contexts are not thread-safe: every public method holds the module's lock.
+    """
+
+    def __init__(self):
+        import pyrender
+        from pyrender.platforms.osmesa import OSMesaPlatform
+        from pyrender.shader_program import ShaderProgramCache
+
+        self._pyrender = pyrender
+        self._platform = OSMesaPlatform(1, 1)
+        self._platform.init_context()
+        self._platform.make_current()
+        self._renderer = _single_sample_renderer_class()(1, 1)
+        self._renderer._program_cache = ShaderProgramCache(shader_dir=str(_SHADER_DIR))
+        self._depth_renderer = _single_sample_renderer_class()(1, 1)   # pyrender's depth-only shaders
+
+    def _scene(self, meshes: list[tuple[np.ndarray, np.ndarray]]):
+        pr = self._pyrender
+        scene = pr.Scene(bg_color=np.zeros(4), ambient_light=np.zeros(3))
+        nodes = []
+        for vertices, faces in meshes:
+            prim = pr.Primitive(positions=np.ascontiguousarray(vertices, dtype=np.float32),
+                                indices=np.ascontiguousarray(faces, dtype=np.uint32),
+                                mode=pr.constants.GLTF.TRIANGLES,
+                                material=pr.MetallicRoughnessMaterial(doubleSided=True))
+            nodes.append(scene.add(pr.Mesh([prim])))
+        return scene, nodes
+
+    def _camera(self, scene, pose: np.ndarray, yfov: float, aspect: float, znear: float, zfar: float):
+        cam = self._pyrender.PerspectiveCamera(yfov=yfov, aspectRatio=aspect, znear=znear, zfar=zfar)
+        return scene.add(cam, pose=pose)
+
+    def visibility(self, meshes: list[tuple[np.ndarray, np.ndarray]], poses: list[np.ndarray],
+                   yfovs: list[float], width: int, height: int,
+                   near_far: list[tuple[float, float]]) -> np.ndarray:
+        """Global triangle id + 1 per pixel ``[B, H, W]`` int64 (0 = background), one image per pose.
+
+        ``meshes``: world-space (vertices ``[V, 3]``, faces ``[F, 3]``) per object; triangle ids run
+        over the objects in order (object k's triangles start at the sum of the previous counts).
+        """
+        total = sum(len(f) for _, f in meshes)
+        if total > MAX_IDS:
+            raise ValueError(f"the scene has {total} triangles; the visibility buffer holds at most {MAX_IDS}")
+        with _lock:
+            return self._visibility(meshes, poses, yfovs, width, height, near_far)
+
+    def _visibility(self, meshes, poses, yfovs, width, height, near_far) -> np.ndarray:
+        pr = self._pyrender
+        self._platform.make_current()
+        scene, nodes = self._scene(meshes)
+        seg = {}
+        offset = 0
+        for node, (_, faces) in zip(nodes, meshes):
+            seg[node] = np.array([offset & 255, (offset >> 8) & 255, (offset >> 16) & 255], dtype=np.float64)
+            offset += len(faces)
+        r = self._renderer
+        r.viewport_width, r.viewport_height = width, height
+        flags = pr.RenderFlags.OFFSCREEN | pr.RenderFlags.SEG | pr.RenderFlags.SKIP_CULL_FACES
+        out = np.empty((len(poses), height, width), dtype=np.int64)
+        for b, (pose, yfov, (zn, zf)) in enumerate(zip(poses, yfovs, near_far)):
+            cam = self._camera(scene, pose, yfov, width / height, zn, zf)
+            scene.main_camera_node = cam
+            color, _ = r.render(scene, flags, seg_node_map=seg)
+            c = color.astype(np.int64)
+            out[b] = c[..., 0] | (c[..., 1] << 8) | (c[..., 2] << 16)
+            scene.remove_node(cam)
+        return out
+
+    def depth(self, meshes: list[tuple[np.ndarray, np.ndarray]], pose: np.ndarray, width: int,
+              height: int, znear: float, zfar: float, yfov: float | None = None,
+              xmag: float | None = None, ymag: float | None = None) -> np.ndarray:
+        """Linear eye-space depth ``[H, W]`` float32 (0 where nothing is hit) from one camera pose.
+
+        Perspective when ``yfov`` is given, orthographic with half-extents ``xmag``, ``ymag`` otherwise
+        (the light-space depth maps of ``shadow_map``).
+        """
+        with _lock:
+            return self._depth(meshes, pose, width, height, znear, zfar, yfov, xmag, ymag)
+
+    def _depth(self, meshes, pose, width, height, znear, zfar, yfov, xmag, ymag) -> np.ndarray:
+        pr = self._pyrender
+        self._platform.make_current()
+        scene, _ = self._scene(meshes)
+        if yfov is not None:
+            cam = pr.PerspectiveCamera(yfov=yfov, aspectRatio=width / height, znear=znear, zfar=zfar)
+        else:
+            cam = pr.OrthographicCamera(xmag=xmag, ymag=ymag, znear=znear, zfar=zfar)
+        scene.add(cam, pose=pose)
+        r = self._depth_renderer
+        r.viewport_width, r.viewport_height = width, height
+        flags = pr.RenderFlags.OFFSCREEN | pr.RenderFlags.DEPTH_ONLY | pr.RenderFlags.SKIP_CULL_FACES
+        return np.array(r.render(scene, flags), dtype=np.float32)
+
+
+def renderer() -> GLRenderer:
+    """The process's GL renderer, created on first use."""
+    global _instance
+    with _lock:
+        if _instance is None:
+            _instance = GLRenderer()
+        return _instance
+

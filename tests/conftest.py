@@ -1,0 +1,35 @@
+"""Shared fixtures: probe scenes as dicts (small, so the default suite stays fast)."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def teapot_on_plane(cameras=None) -> dict:
+    return {
+        "objects": [
+            {"name": "teapot", "geometry": {"type": "teapot", "subdivisions": 2},
+             "material": {"type": "blinn_phong", "exponent": 40}},
+            {"name": "ground", "geometry": {"type": "plane", "size": 5},
+             "transform": {"translate": [0, -0.49, 0]}, "material": {"type": "lambert"}},
+            {"name": "ball", "geometry": {"type": "sphere", "radius": 0.3, "subdivisions": 2},
+             "transform": {"translate": [0.3, 0.0, 1.1]}, "material": {"type": "lambert"}},
+        ],
+        "lights": [{"type": "point", "position": [2, 3, 2], "intensity": [10, 10, 10]}],
+        "cameras": cameras or [{"position": [0, 1, 3]}, {"position": [2, 1, 2]}, {"position": [-3, 0.3, 0.2]}],
+    }
+
+
+@pytest.fixture
+def teapot_scene_dict() -> dict:
+    return copy.deepcopy(teapot_on_plane())
+
+
+@pytest.fixture(scope="session")
+def root() -> Path:
+    return ROOT
