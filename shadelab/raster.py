@@ -42,43 +42,16 @@ import numpy as np
 import torch
 
 from . import _gl
-from .mesh import F64, _unit, orthonormal_tangent
+from .mesh import F64, _unit
 from .rays import _moller_trumbore
 from .scene import Scene
+from .surface import SceneArrays, interpolate, shading_normals, tangent_frame
 
 __all__ = ["rasterize", "GBuffer", "Pixels", "CHANNELS"]
 
 #: Derived channel name -> number of components.
 CHANNELS = {"position": 3, "geometric_normal": 3, "normal": 3, "shading_normal": 3, "tangent": 3,
             "bitangent": 3, "uv": 2, "view": 3, "depth": 1}
-
-
-class _SceneArrays:
-    """All objects' meshes concatenated (global vertex and face indices), float64."""
-
-    def __init__(self, scene: Scene):
-        objs = scene.objects
-        self.vertex_offsets = scene.vertex_offsets()
-        self.face_offsets = scene.face_offsets()
-        self.vertices = torch.cat([o.mesh.vertices for o in objs])
-        self.normals = torch.cat([o.mesh.normals for o in objs])
-        self.tangents = torch.cat([o.mesh.tangents for o in objs])
-        self.uvs = torch.cat([o.mesh.uvs if o.mesh.uvs is not None
-                              else torch.zeros(o.mesh.num_vertices, 2, dtype=F64) for o in objs])
-        self.faces = torch.cat([o.mesh.faces + off for o, off in zip(objs, self.vertex_offsets)])
-        self.face_normals = torch.cat([o.mesh.face_normals() for o in objs])
-
-    @functools.cached_property
-    def vertex_faces(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        return _welded_vertex_faces(self)
-
-    @staticmethod
-    def of(scene: Scene) -> "_SceneArrays":
-        """The scene's arrays, built once per Scene object."""
-        arrays = scene.__dict__.get("_raster_arrays")
-        if arrays is None:
-            arrays = scene.__dict__["_raster_arrays"] = _SceneArrays(scene)
-        return arrays
 
 
 @dataclass(frozen=True, eq=False)
@@ -167,8 +140,8 @@ class GBuffer:
     # ----------------------------------------------------------------------------------- compact
 
     @functools.cached_property
-    def _arrays(self) -> _SceneArrays:
-        return _SceneArrays.of(self.scene)
+    def _arrays(self) -> SceneArrays:
+        return SceneArrays.of(self.scene)
 
     @functools.cached_property
     def _pixels(self) -> Pixels:
@@ -191,12 +164,10 @@ class GBuffer:
         return self.barycentric.reshape(-1, 3)[self._fg]
 
     def _interp64(self, per_vertex: torch.Tensor) -> torch.Tensor:
-        corners = self._arrays.faces[self._global_face]                       # [N, 3]
-        vals = per_vertex[corners]                                            # [N, 3, C]
-        return (self._bary[..., None] * vals.to(F64)).sum(1)
+        return interpolate(self._arrays, self._global_face, self._bary, per_vertex)
 
     def _derive(self, name: str) -> torch.Tensor:
-        """Channel ``name`` on the compacted foreground, float64 ``[N, C]``."""
+        """Channel ``name`` on the compacted foreground, float64 ``[N, C]`` (see :mod:`shadelab.surface`)."""
         a = self._arrays
         if name == "position":
             return self._interp64(a.vertices)
@@ -205,13 +176,12 @@ class GBuffer:
         if name == "normal":
             return _unit(self._interp64(a.normals))
         if name == "shading_normal":
-            return self._shading_normal64()
+            if not any(a.has_bump):
+                return self._compact64("normal")
+            return shading_normals(self.scene, a, self._global_face, self._compact64("normal"),
+                                   self._interp64(a.tangents), self._compact64("uv"))
         if name == "tangent":
-            n = self._compact64("shading_normal")
-            t = self._interp64(a.tangents)
-            t = t - (t * n).sum(-1, keepdim=True) * n
-            length = t.norm(dim=-1, keepdim=True)
-            return torch.where(length > 1e-9, t / length.clamp_min(1e-300), orthonormal_tangent(n))
+            return tangent_frame(self._compact64("shading_normal"), self._interp64(a.tangents))[0]
         if name == "bitangent":
             return torch.linalg.cross(self._compact64("shading_normal"), self._compact64("tangent"))
         if name == "uv":
@@ -221,23 +191,6 @@ class GBuffer:
         if name == "depth":
             return self._ray_t[:, None]
         raise KeyError(f"unknown G-buffer channel {name!r}; known: {', '.join(CHANNELS)}")
-
-    def _shading_normal64(self) -> torch.Tensor:
-        n = self._compact64("normal")
-        if not any(o.material.has_bump for o in self.scene.objects):
-            return n
-        from .bump import perturb_normal
-        a = self._arrays
-        corners = a.faces[self._global_face]
-        tangent = self._interp64(a.tangents)
-        uv = self._compact64("uv")
-        out = n.clone()
-        for k, sel in self._pixels.objects():
-            mat = self.scene.objects[k].material
-            if mat.has_bump:
-                c = corners[sel]
-                out[sel] = perturb_normal(mat, n[sel], tangent[sel], uv[sel], a.vertices[c], a.uvs[c])
-        return out
 
     def _compact64(self, name: str) -> torch.Tensor:
         key = ("compact64", name)
@@ -340,7 +293,7 @@ def _near_far(scene: Scene) -> list[tuple[float, float]]:
     return out
 
 
-def _welded_vertex_faces(arrays: _SceneArrays) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def _welded_vertex_faces(arrays: "SceneArrays") -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Faces around each welded vertex, as CSR: (welded id per face corner ``[F, 3]``, row pointers
     ``[Wv + 1]``, face indices ``[3F]``).
 
@@ -360,7 +313,7 @@ def _welded_vertex_faces(arrays: _SceneArrays) -> tuple[torch.Tensor, torch.Tens
     return corner_w, ptr, faces_sorted
 
 
-def _resolve_edges(arrays: _SceneArrays, gid: torch.Tensor, origins: torch.Tensor,
+def _resolve_edges(arrays: SceneArrays, gid: torch.Tensor, origins: torch.Tensor,
                    dirs: torch.Tensor, tol: float = 1e-9) -> torch.Tensor:
     """Make the visibility buffer exact at triangle edges and silhouettes.
 
@@ -429,10 +382,10 @@ def _resolve_edges(arrays: _SceneArrays, gid: torch.Tensor, origins: torch.Tenso
 
 
 def _assemble(scene: Scene, width: int, height: int, gid: torch.Tensor, dtype: torch.dtype,
-              arrays: _SceneArrays | None = None) -> GBuffer:
+              arrays: SceneArrays | None = None) -> GBuffer:
     """A GBuffer from global face ids per pixel ``[B, H, W]`` (-1 background)."""
     b = len(scene.cameras)
-    arrays = arrays or _SceneArrays.of(scene)
+    arrays = arrays or SceneArrays.of(scene)
     mask = gid >= 0
     fg = mask.reshape(-1).nonzero().squeeze(1)
     gface = gid.reshape(-1)[fg]
@@ -462,7 +415,7 @@ def rasterize(scene: Scene, width: int, height: int, dtype: torch.dtype = torch.
     poses = [c.world_from_camera().numpy() for c in scene.cameras]
     yfovs = [float(np.radians(c.fov_deg)) for c in scene.cameras]
     ids = torch.from_numpy(_gl.renderer().visibility(meshes, poses, yfovs, width, height, _near_far(scene)))
-    arrays = _SceneArrays.of(scene)
+    arrays = SceneArrays.of(scene)
     origins = torch.stack([c.origin() for c in scene.cameras])
     dirs = torch.stack([c.ray_directions(width, height) for c in scene.cameras])
     gid = _resolve_edges(arrays, ids - 1, origins, dirs)

@@ -272,6 +272,18 @@ class Material:
         """Parameter ``name`` at ``count`` points ``[count, C]`` (uv ``[count, 2]`` for textures)."""
         return _sample_value(self.params[name], uv, count, f"{self.model}.{name}")
 
+    def params_at(self, uv: torch.Tensor | None, count: int, dtype: torch.dtype = torch.float32) -> dict:
+        """Every parameter of the model at ``count`` points: ``{name: [count, C]}`` in ``dtype``, the
+        form :mod:`shadelab.brdf` models take. Lafortune's lobes are stacked as ``lobes_rho``
+        ``[count, L, 3]``, ``lobes_c`` ``[count, L, 3]`` and ``lobes_n`` ``[count, L, 1]``."""
+        out = {k: self.sample(k, uv, count).to(dtype) for k in self.params}
+        if self.lobes:
+            for key in ("rho", "c", "n"):
+                out[f"lobes_{key}"] = torch.stack(
+                    [_sample_value(lobe[key], uv, count, f"lafortune.lobes.{key}").to(dtype)
+                     for lobe in self.lobes], dim=1)
+        return out
+
 
 def _sample_value(v: torch.Tensor | Texture, uv: torch.Tensor | None, count: int, what: str) -> torch.Tensor:
     if isinstance(v, Texture):
