@@ -1,7 +1,10 @@
 """The ``shadelab`` command line.
 
+    shadelab run EXPERIMENT [--out DIR] [--executor local|ray] [--resume] [--workers N]
+    shadelab techniques                                 the registry, with Figure 11 capabilities
+    shadelab check RESULTS --baseline CSV               the CI gate: relMSE against recorded baselines
     shadelab gbuffers FILE... [--out DIR] [--size W H]   rasterise scenes, write G-buffer pictures
-    shadelab bench raster [--sizes 256 512 1024]        raster stage timings beside Embree's
+    shadelab bench raster|reference|kernels             stage timings, measured side by side
 
 A FILE is a scene file, or an experiment file whose ``scenes`` and ``resolution`` are used.
 Errors in input files print one line naming the file and the field, and exit with status 2.
@@ -66,6 +69,42 @@ def _cmd_gbuffers(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .runner import MARKDOWN_COLUMNS, run_experiment
+    import metrics
+
+    result = run_experiment(args.experiment, out_dir=args.out, executor=args.executor, resume=args.resume,
+                            workers=args.workers)
+    print(metrics.markdown_table(result.rows, MARKDOWN_COLUMNS))
+    s = result.stats
+    print(f"\n{len(result.rows)} rows ({s['rows']} computed now, {s['skipped']} skipped, {s['failed']} failed) "
+          f"in {result.seconds:.1f} s; cache {s['cache_hits']} hits, {s['cache_misses']} misses; "
+          f"written to {result.out_dir}/ (results.csv, results.md, images/, pareto_*.png)")
+    return 1 if s["failed"] else 0
+
+
+def _cmd_techniques(args: argparse.Namespace) -> int:
+    from techniques.registry import FIGURE11, list_techniques
+
+    table = list_techniques()
+    short = {c: c.replace("certain_", "c.").replace("_", " ")[:12] for c in FIGURE11}
+    head = f"{'key':28s} {'survey':16s} " + " ".join(f"{short[c]:>12s}" for c in FIGURE11) + "  knob"
+    print(head)
+    for key, info in table.items():
+        marks = " ".join(f"{'x' if c in info['capabilities'] else '.':>12s}" for c in FIGURE11)
+        print(f"{key:28s} {info['survey']:16s} {marks}  {info['knob'] or '-'}")
+    print(f"\n{len(table)} techniques")
+    return 0
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    from .ci_check import check_against_baseline
+
+    ok, report = check_against_baseline(args.results, args.baseline, update=args.update)
+    print(report)
+    return 0 if ok else 1
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from . import bench
 
@@ -78,6 +117,20 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="shadelab", description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run an experiment file: results.csv, results.md, images, plots")
+    r.add_argument("experiment", help="experiment YAML file")
+    r.add_argument("--out", default=None, help="output folder (default: the file's output.dir or runs/<name>)")
+    r.add_argument("--executor", choices=["local", "ray"], default="local")
+    r.add_argument("--resume", action="store_true", help="finish an interrupted run (rows already written are kept)")
+    r.add_argument("--workers", type=int, default=None, help="parallel scene points (default: cores)")
+    r.set_defaults(func=_cmd_run)
+    t = sub.add_parser("techniques", help="list the registered techniques and their Figure 11 capabilities")
+    t.set_defaults(func=_cmd_techniques)
+    c = sub.add_parser("check", help="compare a results.csv with recorded baselines (the CI gate)")
+    c.add_argument("results")
+    c.add_argument("--baseline", required=True)
+    c.add_argument("--update", action="store_true", help="rewrite the baseline from these results (on purpose only)")
+    c.set_defaults(func=_cmd_check)
     g = sub.add_parser("gbuffers", help="rasterise scenes and write G-buffer pictures")
     g.add_argument("files", nargs="+", help="scene or experiment YAML files")
     g.add_argument("--out", default="runs/gbuffers", help="output folder (default runs/gbuffers)")

@@ -1,0 +1,37 @@
+"""phong_per_pixel: per-pixel Blinn-Phong with a local viewer, the exact baseline (survey §6.1, [7]).
+
+§6.1 describes OpenGL's lighting: the Blinn-Phong model evaluated per vertex and Gouraud-interpolated,
+and notes that per-pixel evaluation removes the interpolation error. This technique is that per-pixel
+evaluation: the scene's own ``blinn_phong`` material (normalised as DESIGN.md defines it) under its
+point and directional lights, per G-buffer pixel, with the true (local) view vector. It has no
+precompute and no knob; against the unshadowed reference its error is float32 rounding alone. It casts
+no shadows (Figure 11 claims none).
+"""
+
+from __future__ import annotations
+
+from .common import delta_lights, direct_delta, has_environment, models_of
+from .registry import Technique, register
+
+
+@register("phong_per_pixel")
+class PhongPerPixel(Technique):
+    survey = "§6.1 [7]"
+    description = "Blinn-Phong evaluated per pixel with a local viewer (the exact per-pixel baseline)"
+    capabilities = frozenset({"certain_isotropic", "dynamic_lighting", "dynamic_objects"})
+    reads = frozenset()
+    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+
+    def supports(self, scene) -> str | None:
+        others = models_of(scene) - {"blinn_phong"}
+        if others:
+            return f"needs blinn_phong materials; the scene has {', '.join(sorted(others))}"
+        if has_environment(scene):
+            return "point and directional lights only; the scene has an environment light"
+        if not delta_lights(scene):
+            return "needs a point or directional light"
+        return None
+
+    def shade(self, gbuffer, scene, state):
+        px = gbuffer.pixels()
+        return px.scatter(direct_delta(gbuffer, scene))
