@@ -1,5 +1,11 @@
 """Benchmarks that print, side by side in one run, what each stage costs.
 
+``shadelab bench reference``: on ``configs/bench/reference_scene.yaml`` (64² by default), our reference
+and Mitsuba 3 (scalar_rgb, its ``path`` integrator) at increasing sample counts: samples per second,
+and relMSE against each renderer's own high-sample image (each converges to its own pixel filter:
+ours samples pixel centres, Mitsuba box-filters), so that the time each needs to reach the same error
+can be read off, interpolated log-log, and compared.
+
 ``shadelab bench raster``: on the teapot scene of ``configs/bench/raster_teapot.yaml``, for 256², 512²
 and 1024²: the visibility pass (pyrender/OSMesa), the float64 edge resolution and barycentrics, the
 derivation time of every G-buffer channel, and Embree casting the same primary rays. Each figure is
@@ -17,7 +23,7 @@ from typing import Callable
 import numpy as np
 import torch
 
-__all__ = ["bench_raster", "median_time"]
+__all__ = ["bench_raster", "bench_reference", "median_time"]
 
 _ROOT = Path(__file__).resolve().parent.parent
 
@@ -110,3 +116,67 @@ def bench_raster(sizes=(256, 512, 1024), repeats: int = 5, scene_path: str | Non
         print(f"  {'Embree + float64 hit refinement':32s} {t_embree * 1e3:9.2f} {pixels / t_embree / 1e6:8.2f}")
         print(f"  ratio rasterize / Embree raw: {total / t_embree_raw:.2f}")
     return rows
+
+
+def _relmse(x: np.ndarray, y: np.ndarray, mask: np.ndarray) -> float:
+    d = (x - y)[mask]
+    return float((d * d / (y[mask] ** 2 + 0.01)).mean())
+
+
+def _time_to(target: float, times: list[float], errors: list[float]) -> float:
+    """Time at which the error curve (log-log, piecewise linear) first reaches ``target``; nan if never."""
+    for (t0, e0), (t1, e1) in zip(zip(times, errors), zip(times[1:], errors[1:])):
+        if e0 >= target >= e1 and e0 > 0 and e1 > 0:
+            a = (np.log(target) - np.log(e0)) / (np.log(e1) - np.log(e0))
+            return float(np.exp(np.log(t0) + a * (np.log(t1) - np.log(t0))))
+    return float(times[0]) if errors and errors[0] <= target else float("nan")
+
+
+def bench_reference(size: int = 64, spps=(16, 32, 64, 128, 256, 512), truth_spp: int = 8192,
+                    target: float = 1e-3, scene_path: str | None = None, threads: int | None = None) -> dict:
+    """Measure and print our reference against Mitsuba 3 on the same scene; returns the numbers."""
+    import tempfile
+
+    from . import mitsuba_bridge
+    from .raster import rasterize
+    from .reference import render_reference
+    from .scene import load_scene
+
+    if threads:
+        torch.set_num_threads(threads)
+    path = scene_path or str(_ROOT / "configs" / "bench" / "reference_scene.yaml")
+    scene = load_scene(path)
+    gb = rasterize(scene, size, size)
+    mask = gb.mask[0].numpy()
+    pixels = int(mask.sum())
+    print(f"reference benchmark: {Path(path).name}, {size}x{size} ({pixels} foreground pixels), "
+          f"torch threads {torch.get_num_threads()}; Mitsuba {mitsuba_bridge.version()} scalar_rgb, path integrator")
+    work = Path(tempfile.mkdtemp(prefix="shadelab-bench-"))
+    t0 = time.perf_counter()
+    ours_truth = render_reference(scene, gb, spp=truth_spp, seed=99, replicas=8, cache=False).radiance[0].double().numpy()
+    t_truth_ours = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    mi_truth = mitsuba_bridge.render(scene, size, size, spp=truth_spp, runs=1, workdir=work, seed=99)[0][0]
+    t_truth_mi = time.perf_counter() - t0
+    print(f"high-sample images: {truth_spp} spp, ours {t_truth_ours:.1f} s, Mitsuba {t_truth_mi:.1f} s")
+    rows = []
+    for spp in spps:
+        t0 = time.perf_counter()
+        ours = render_reference(scene, gb, spp=max(spp, 8), seed=1, replicas=8, cache=False).radiance[0].double().numpy()
+        t_ours = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        mits = mitsuba_bridge.render(scene, size, size, spp=spp, runs=1, workdir=work, seed=1)[0][0]
+        t_mi = time.perf_counter() - t0
+        rows.append({"spp": spp, "t_ours": t_ours, "t_mi": t_mi, "e_ours": _relmse(ours, ours_truth, mask),
+                     "e_mi": _relmse(mits, mi_truth, mask)})
+    print(f"\n  {'spp':>5s} | {'ours s':>8s} {'Msamples/s':>10s} {'relMSE':>10s} | {'Mitsuba s':>9s} "
+          f"{'Msamples/s':>10s} {'relMSE':>10s} | {'time ratio':>10s}")
+    for r in rows:
+        print(f"  {r['spp']:5d} | {r['t_ours']:8.3f} {pixels * r['spp'] / r['t_ours'] / 1e6:10.3f} {r['e_ours']:10.3e} | "
+              f"{r['t_mi']:9.3f} {size * size * r['spp'] / r['t_mi'] / 1e6:10.3f} {r['e_mi']:10.3e} | "
+              f"{r['t_ours'] / r['t_mi']:10.2f}")
+    t_o = _time_to(target, [r["t_ours"] for r in rows], [r["e_ours"] for r in rows])
+    t_m = _time_to(target, [r["t_mi"] for r in rows], [r["e_mi"] for r in rows])
+    print(f"\n  time to relMSE {target:g} against its own {truth_spp}-spp image: ours {t_o:.3f} s, "
+          f"Mitsuba {t_m:.3f} s, ratio {t_o / t_m:.2f} (Mitsuba samples every pixel; ours only the foreground)")
+    return {"rows": rows, "time_to_target": {"ours": t_o, "mitsuba": t_m}, "pixels": pixels}

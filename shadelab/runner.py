@@ -290,8 +290,10 @@ def _write_outputs(exp: Experiment, rows: list[dict]) -> None:
     for sp in exp.scene_points:
         mine = [r for r in ok if r["scene"] == sp.name and r["scene_params"] == sp.params_json]
         if mine:
+            swept = ", ".join(f"{k.split('.')[-1]}={json.dumps(v)}" for k, v in sp.params.items())
             M.plot_time_vs_error(mine, exp.out_dir / f"pareto_{sp.name}_p{sp.index:03d}.png",
-                                 scene=f"{sp.name} {sp.params_json}", knob_key="knob_value")
+                                 scene=sp.name, knob_key="knob_value",
+                                 title=f"{sp.name}" + (f" ({swept})" if swept else "") + ": time against error")
 
 
 def run_experiment(source: str | Path | dict, out_dir: str | Path | None = None, executor: str = "local",

@@ -33,3 +33,24 @@ def teapot_scene_dict() -> dict:
 @pytest.fixture(scope="session")
 def root() -> Path:
     return ROOT
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _session_cache(tmp_path_factory):
+    """Caches (references, precomputes) go to a per-session folder, shared by all tests of the run."""
+    import os
+    old = os.environ.get("SHADELAB_CACHE")
+    os.environ["SHADELAB_CACHE"] = str(tmp_path_factory.mktemp("shadelab-cache"))
+    yield
+    if old is None:
+        os.environ.pop("SHADELAB_CACHE", None)
+    else:
+        os.environ["SHADELAB_CACHE"] = old
+
+
+def sidak_z(alpha: float, m: int, df: float | None = None) -> float:
+    """Two-sided threshold for m tests at family-wise level alpha (Sidak): normal, or Student's t with
+    ``df`` degrees of freedom when the variance is estimated (e.g. from R replicas: df = R - 1)."""
+    from scipy.stats import norm, t
+    per = 1.0 - (1.0 - alpha) ** (1.0 / max(m, 1))
+    return float(norm.isf(per / 2.0) if df is None else t.isf(per / 2.0, df))

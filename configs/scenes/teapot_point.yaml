@@ -7,7 +7,7 @@ objects:
     material: {type: blinn_phong, kd: [0.35, 0.2, 0.1], ks: [0.4, 0.4, 0.4], exponent: 60}
   - name: ground
     geometry: {type: plane, size: 6, subdivisions: 2}
-    material: {type: lambert, kd: [0.5, 0.5, 0.5]}
+    material: {type: blinn_phong, kd: [0.5, 0.5, 0.5], ks: 0.0}   # Lambertian, as a Blinn-Phong without lobe
 lights:
   - {type: point, position: [2, 4, 3], intensity: [30, 30, 30]}
 cameras:

@@ -11,7 +11,7 @@ objects:
       exponent: 40
   - name: ground
     geometry: {type: plane, size: 4}
-    material: {type: lambert, kd: 0.4}
+    material: {type: blinn_phong, kd: 0.4, ks: 0.0}
 lights:
   - {type: point, position: [1.5, 3, 2], intensity: 20}
 cameras:

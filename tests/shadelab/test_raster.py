@@ -160,7 +160,9 @@ def test_material_parameters_by_object_and_texture():
     assert torch.equal(kd[vase], expected)
     exponent = px.material("exponent")
     assert torch.equal(exponent[vase], torch.full_like(exponent[vase], 40.0))
-    assert torch.equal(exponent[ground], torch.zeros_like(exponent[ground]))
+    assert torch.equal(exponent[ground], torch.full_like(exponent[ground], 50.0))     # the default
+    ks = px.material("ks")
+    assert torch.equal(ks[ground], torch.zeros_like(ks[ground]))
     with pytest.raises(KeyError):
         px.material("roughness")
 
