@@ -118,9 +118,10 @@ def bench_raster(sizes=(256, 512, 1024), repeats: int = 5, scene_path: str | Non
     return rows
 
 
-def _relmse(x: np.ndarray, y: np.ndarray, mask: np.ndarray) -> float:
-    d = (x - y)[mask]
-    return float((d * d / (y[mask] ** 2 + 0.01)).mean())
+def _relmse(x: np.ndarray, y: np.ndarray, mask: np.ndarray, y_var: np.ndarray) -> float:
+    """relMSE of x against the high-sample image y, less y's own noise (metrics.compare's definition)."""
+    import metrics
+    return metrics.compare(x, y, mask, y_var, metrics=["relmse"])["relmse"]
 
 
 def _time_to(target: float, times: list[float], errors: list[float]) -> float:
@@ -132,7 +133,7 @@ def _time_to(target: float, times: list[float], errors: list[float]) -> float:
     return float(times[0]) if errors and errors[0] <= target else float("nan")
 
 
-def bench_reference(size: int = 64, spps=(16, 32, 64, 128, 256, 512), truth_spp: int = 8192,
+def bench_reference(size: int = 64, spps=(16, 32, 64, 128, 256, 512, 1024, 2048, 4096), truth_spp: int = 8192,
                     target: float = 1e-3, scene_path: str | None = None, threads: int | None = None) -> dict:
     """Measure and print our reference against Mitsuba 3 on the same scene; returns the numbers."""
     import tempfile
@@ -153,30 +154,39 @@ def bench_reference(size: int = 64, spps=(16, 32, 64, 128, 256, 512), truth_spp:
           f"torch threads {torch.get_num_threads()}; Mitsuba {mitsuba_bridge.version()} scalar_rgb, path integrator")
     work = Path(tempfile.mkdtemp(prefix="shadelab-bench-"))
     t0 = time.perf_counter()
-    ours_truth = render_reference(scene, gb, spp=truth_spp, seed=99, replicas=8, cache=False).radiance[0].double().numpy()
+    truth = render_reference(scene, gb, spp=truth_spp, seed=99, replicas=8, cache=False)
+    ours_truth, ours_truth_var = truth.radiance[0].double().numpy(), truth.variance[0].double().numpy()
     t_truth_ours = time.perf_counter() - t0
     t0 = time.perf_counter()
-    mi_truth = mitsuba_bridge.render(scene, size, size, spp=truth_spp, runs=1, workdir=work, seed=99)[0][0]
+    mi_truth, mi_truth_var = (x[0] for x in mitsuba_bridge.render(scene, size, size, spp=truth_spp // 8, runs=8,
+                                                                   workdir=work, seed=99))
     t_truth_mi = time.perf_counter() - t0
-    print(f"high-sample images: {truth_spp} spp, ours {t_truth_ours:.1f} s, Mitsuba {t_truth_mi:.1f} s")
+    print(f"high-sample images: {truth_spp} spp (Mitsuba as 8 runs, for its variance), ours {t_truth_ours:.1f} s, "
+          f"Mitsuba {t_truth_mi:.1f} s; errors below have each image's own noise subtracted")
     rows = []
+    nan = float("nan")
     for spp in spps:
-        t0 = time.perf_counter()
-        ours = render_reference(scene, gb, spp=max(spp, 8), seed=1, replicas=8, cache=False).radiance[0].double().numpy()
-        t_ours = time.perf_counter() - t0
+        t_ours, e_ours = nan, nan
+        if not rows or rows[-1]["e_ours"] > 0.1 * target:        # ours stops once well past the target
+            t0 = time.perf_counter()
+            ours = render_reference(scene, gb, spp=max(spp, 8), seed=1, replicas=8, cache=False).radiance[0].double().numpy()
+            t_ours = time.perf_counter() - t0
+            e_ours = _relmse(ours, ours_truth, mask, ours_truth_var)
         t0 = time.perf_counter()
         mits = mitsuba_bridge.render(scene, size, size, spp=spp, runs=1, workdir=work, seed=1)[0][0]
         t_mi = time.perf_counter() - t0
-        rows.append({"spp": spp, "t_ours": t_ours, "t_mi": t_mi, "e_ours": _relmse(ours, ours_truth, mask),
-                     "e_mi": _relmse(mits, mi_truth, mask)})
+        rows.append({"spp": spp, "t_ours": t_ours, "t_mi": t_mi, "e_ours": e_ours, "e_mi": _relmse(mits, mi_truth, mask, mi_truth_var)})
     print(f"\n  {'spp':>5s} | {'ours s':>8s} {'Msamples/s':>10s} {'relMSE':>10s} | {'Mitsuba s':>9s} "
           f"{'Msamples/s':>10s} {'relMSE':>10s} | {'time ratio':>10s}")
     for r in rows:
         print(f"  {r['spp']:5d} | {r['t_ours']:8.3f} {pixels * r['spp'] / r['t_ours'] / 1e6:10.3f} {r['e_ours']:10.3e} | "
               f"{r['t_mi']:9.3f} {size * size * r['spp'] / r['t_mi'] / 1e6:10.3f} {r['e_mi']:10.3e} | "
               f"{r['t_ours'] / r['t_mi']:10.2f}")
-    t_o = _time_to(target, [r["t_ours"] for r in rows], [r["e_ours"] for r in rows])
+    done = [r for r in rows if r["e_ours"] == r["e_ours"]]
+    t_o = _time_to(target, [r["t_ours"] for r in done], [r["e_ours"] for r in done])
     t_m = _time_to(target, [r["t_mi"] for r in rows], [r["e_mi"] for r in rows])
     print(f"\n  time to relMSE {target:g} against its own {truth_spp}-spp image: ours {t_o:.3f} s, "
-          f"Mitsuba {t_m:.3f} s, ratio {t_o / t_m:.2f} (Mitsuba samples every pixel; ours only the foreground)")
+          f"Mitsuba {t_m:.3f} s, ratio ours/Mitsuba {t_o / t_m:.2f}")
+    print("  samples/s count our foreground pixels only (the background is never shaded) and all of "
+          "Mitsuba's; Mitsuba's independent sampler converges as 1/N, our scrambled Sobol replicas faster")
     return {"rows": rows, "time_to_target": {"ours": t_o, "mitsuba": t_m}, "pixels": pixels}

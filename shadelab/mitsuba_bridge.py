@@ -120,5 +120,5 @@ def render(scene, width: int, height: int, spp: int, runs: int, workdir: Path, s
         imgs = np.stack([np.array(mi.render(loaded, spp=spp, seed=seed * 1000 + r), dtype=np.float64)
                          for r in range(runs)])
         means.append(imgs.mean(0))
-        variances.append(imgs.var(0, ddof=1) / runs)
+        variances.append(imgs.var(0, ddof=1) / runs if runs > 1 else np.full_like(imgs[0], np.nan))
     return np.stack(means), np.stack(variances)
