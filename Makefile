@@ -21,14 +21,14 @@ $(STAMP): pyproject.toml constraints.txt | system
 	@touch $(STAMP)
 
 run: setup
-	$(BIN)/shadelab gbuffers configs/quickstart.yaml --out runs/quickstart
+	$(BIN)/shadelab run configs/quickstart.yaml --out runs/quickstart
 
 test: setup
 	$(BIN)/python -m pytest
 
-# Slow validations (Mitsuba matrix, full knob ranges); .ci/run runs these in its metric step.
+# Slow validations (Mitsuba matrix, full knob ranges); .ci/run runs these before its metric table.
 test-slow: setup
-	$(BIN)/python -m pytest -m slow -p no:cacheprovider
+	$(BIN)/python -m pytest -m slow
 
 bench: setup
 	$(BIN)/shadelab bench raster
