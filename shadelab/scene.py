@@ -109,7 +109,7 @@ def _material_record(model: str) -> Record:
     fields["normal_map"] = (TEXTURE, OPTIONAL)
 
     def post(d: dict, ctx: Ctx) -> dict:
-        if ("eta" in d) != ("k" in d):
+        if model == "cook_torrance" and ("eta" in d) != ("k" in d):
             raise ctx.key("k" if "eta" in d else "eta").fail("eta and k must be given together")
         if "height_map" in d and "normal_map" in d:
             raise ctx.key("normal_map").fail("give either a height_map or a normal_map, not both")

@@ -162,3 +162,9 @@ def test_repository_scenes_load():
     for p in sorted((ROOT / "configs" / "scenes").glob("*.yaml")):
         scene = sl.load_scene(p)
         assert scene.objects and scene.cameras, p
+
+
+def test_minnaert_k_is_not_cook_torrance_k():
+    """cook_torrance's eta and k go together; minnaert's k is its own exponent."""
+    s = sl.load_scene(_mutate(objects__0__material={"type": "minnaert", "kd": 0.5, "k": 1.4}))
+    assert s.objects[0].material.params["k"].item() == 1.4
