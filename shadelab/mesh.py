@@ -108,16 +108,24 @@ class Mesh:
                                vertex_normals=self.normals.numpy(), process=False)
 
 
-def angle_weighted_normals(vertices: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
-    """Per-vertex normals ``[V, 3]``: face normals weighted by the face's angle at the vertex."""
+def _angle_weighted_sum(vertices: torch.Tensor, faces: torch.Tensor, per_face: torch.Tensor) -> torch.Tensor:
+    """Sum over the faces around each vertex of ``per_face`` ``[F, 3]`` times the face's corner angle
+    there: ``[V, 3]``."""
     t = vertices[faces]                                     # [F, 3, 3]
-    n = _unit(torch.linalg.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]))
     acc = torch.zeros_like(vertices)
     for c in range(3):
         a = _unit(t[:, (c + 1) % 3] - t[:, c])
         b = _unit(t[:, (c + 2) % 3] - t[:, c])
         ang = torch.atan2(torch.linalg.cross(a, b).norm(dim=-1), (a * b).sum(-1))
-        acc.index_add_(0, faces[:, c], n * ang[:, None])
+        acc.index_add_(0, faces[:, c], per_face * ang[:, None])
+    return acc
+
+
+def angle_weighted_normals(vertices: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
+    """Per-vertex normals ``[V, 3]``: face normals weighted by the face's angle at the vertex."""
+    t = vertices[faces]                                     # [F, 3, 3]
+    n = _unit(torch.linalg.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]))
+    acc = _angle_weighted_sum(vertices, faces, n)
     out = _unit(acc)
     lonely = acc.norm(dim=-1) == 0                          # unreferenced vertices: any unit vector
     out[lonely] = torch.tensor([0.0, 1.0, 0.0], dtype=vertices.dtype)
@@ -152,12 +160,7 @@ def uv_tangents(vertices: torch.Tensor, faces: torch.Tensor, uvs: torch.Tensor,
     ok = det.abs() > 1e-14 * (d1.norm(dim=-1) * d2.norm(dim=-1)).clamp_min(1e-300)
     dpdu = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) / torch.where(ok, det, torch.ones_like(det))[:, None]
     dpdu = _unit(dpdu) * ok[:, None]
-    acc = torch.zeros_like(vertices)
-    for c in range(3):
-        a = _unit(t[:, (c + 1) % 3] - t[:, c])
-        b = _unit(t[:, (c + 2) % 3] - t[:, c])
-        ang = torch.atan2(torch.linalg.cross(a, b).norm(dim=-1), (a * b).sum(-1))
-        acc.index_add_(0, faces[:, c], dpdu * ang[:, None])
+    acc = _angle_weighted_sum(vertices, faces, dpdu)
     acc = acc - (acc * normals).sum(-1, keepdim=True) * normals
     length = acc.norm(dim=-1, keepdim=True)
     fallback = orthonormal_tangent(normals)
