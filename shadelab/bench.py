@@ -44,7 +44,8 @@ def bench_raster(sizes=(256, 512, 1024), repeats: int = 5, scene_path: str | Non
                  threads: int | None = None) -> list[dict]:
     """Measure and print the raster stages; returns one dict of seconds per size."""
     from . import _gl
-    from .raster import CHANNELS, _SceneArrays, _assemble, _near_far, _resolve_edges
+    from .raster import CHANNELS, _assemble, _near_far, _resolve_edges
+    from .surface import SceneArrays
     from .rays import RayScene
     from .scene import load_scene
 
@@ -55,7 +56,7 @@ def bench_raster(sizes=(256, 512, 1024), repeats: int = 5, scene_path: str | Non
     meshes = [(o.mesh.vertices.numpy(), o.mesh.faces.numpy()) for o in scene.objects]
     poses = [c.world_from_camera().numpy() for c in scene.cameras]
     yfovs = [float(np.radians(c.fov_deg)) for c in scene.cameras]
-    arrays = _SceneArrays.of(scene)
+    arrays = SceneArrays.of(scene)
     _ = arrays.vertex_faces
     t0 = time.perf_counter()
     rays = RayScene([o.mesh for o in scene.objects])
