@@ -82,15 +82,15 @@ def bench_raster(sizes=(256, 512, 1024), repeats: int = 5, scene_path: str | Non
         gid_holder = {}
 
         def resolve():
-            gid_holder["gid"] = _resolve_edges(arrays, ids, origins, dirs)
+            gid_holder["gid"], gid_holder["t"], gid_holder["bary"] = _resolve_edges(arrays, ids, origins, dirs)
 
         t_edges = median_time(resolve, repeats)
-        gid = gid_holder["gid"]
-        t_bary = median_time(lambda: _assemble(scene, n, n, gid, torch.float32, arrays), repeats)
+        gid, hits = gid_holder["gid"], (gid_holder["t"], gid_holder["bary"])
+        t_bary = median_time(lambda: _assemble(scene, n, n, gid, torch.float32, arrays, hits=hits), repeats)
         channel_t = {}
         for name in CHANNELS:
             def derive(name=name):
-                gb = _assemble(scene, n, n, gid, torch.float32, arrays)
+                gb = _assemble(scene, n, n, gid, torch.float32, arrays, hits=hits)
                 t1 = time.perf_counter()
                 gb.channel(name)
                 return time.perf_counter() - t1
@@ -108,7 +108,7 @@ def bench_raster(sizes=(256, 512, 1024), repeats: int = 5, scene_path: str | Non
         print(f"\n{n}x{n} ({pixels} pixels)")
         print(f"  {'stage':32s} {'ms':>9s} {'Mpix/s':>8s}")
         for label, t in [("GL visibility pass (pyrender)", t_vis), ("pixel-centre rays", t_dirs),
-                         ("float64 edge resolution", t_edges), ("float64 barycentrics", t_bary),
+                         ("float64 barycentrics + edge resolution", t_edges), ("G-buffer assembly", t_bary),
                          ("rasterize total", total)]:
             print(f"  {label:32s} {t * 1e3:9.2f} {pixels / t / 1e6:8.2f}")
         for name, t in channel_t.items():

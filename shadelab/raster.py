@@ -314,7 +314,7 @@ def _welded_vertex_faces(arrays: "SceneArrays") -> tuple[torch.Tensor, torch.Ten
 
 
 def _resolve_edges(arrays: SceneArrays, gid: torch.Tensor, origins: torch.Tensor,
-                   dirs: torch.Tensor, tol: float = 1e-9) -> torch.Tensor:
+                   dirs: torch.Tensor, tol: float = 1e-9):
     """Make the visibility buffer exact at triangle edges and silhouettes.
 
     GL snaps vertices to a fixed-point grid, so near an edge it may give a pixel to the neighbour of
@@ -330,33 +330,43 @@ def _resolve_edges(arrays: SceneArrays, gid: torch.Tensor, origins: torch.Tensor
     The candidates are the triangles of the pixel's 3x3 neighbourhood and every triangle sharing a
     corner with one of them (a silhouette's sliver that no pixel centre got is next to one that did).
 
-    ``gid``: global face id per pixel ``[B, H, W]`` (-1 background); returns the corrected ids.
+    ``gid``: global face id per pixel ``[B, H, W]`` (-1 background); ``dirs`` ``[B, H, W, 3]``. Returns
+    the corrected ids and, for their foreground pixels in flat order, the float64 ray distances ``[N]``
+    and barycentrics ``[N, 3]`` (computed here anyway, so the G-buffer need not compute them again).
     """
     b, h, w = gid.shape
     flat = gid.reshape(-1)
     d = dirs.reshape(-1, 3)
     pix_batch = torch.arange(b).repeat_interleave(h * w)
     fg = flat >= 0
-    inside = torch.ones_like(fg)
-    depth = torch.full((b * h * w,), 1e300, dtype=F64)
     idx = fg.nonzero().squeeze(1)
-    t_own, bary = _moller_trumbore(origins[pix_batch[idx]], d[idx], arrays.vertices[arrays.faces[flat[idx]]])
-    inside[idx] = bary.min(-1).values >= -tol
-    depth[idx] = t_own
-
-    def neighbourhood(x: torch.Tensor, fill: float) -> torch.Tensor:             # [B*H*W, 9]
-        padded = torch.nn.functional.pad(x.reshape(b, 1, h, w).double(), (1, 1, 1, 1), value=fill)
-        return torch.nn.functional.unfold(padded, 3).reshape(b, 9, h * w).transpose(1, 2).reshape(-1, 9)
-
-    nb = neighbourhood(flat, -1.0).long()
-    jump = ((neighbourhood(depth, 1e300) - depth[:, None]).abs() > 0.02 * depth[:, None]).any(-1)
-    suspect = (fg & (~inside | jump)) | (~fg & (nb >= 0).any(-1))
+    t_own, bary_own = _moller_trumbore(origins[pix_batch[idx]], d[idx], arrays.vertices[arrays.faces[flat[idx]]])
+    inside = torch.ones_like(fg)
+    inside[idx] = bary_own.min(-1).values >= -tol
+    # depth discontinuities and the background's rim, from float32 max/min pools (background = far)
+    depth = torch.full((b * h * w,), 1e30, dtype=torch.float32)
+    depth[idx] = t_own.float()
+    img = depth.reshape(b, 1, h, w)
+    pool = torch.nn.functional.max_pool2d
+    far = pool(torch.nn.functional.pad(img, (1, 1, 1, 1), value=1e30), 3, stride=1)
+    near = -pool(torch.nn.functional.pad(-img, (1, 1, 1, 1), value=-1e30), 3, stride=1)
+    dflat = depth
+    jump = ((far.reshape(-1) > 1.02 * dflat) | (near.reshape(-1) < 0.98 * dflat)) & fg
+    rim = ~fg & (near.reshape(-1) < 1e29)
+    suspect = (fg & ~inside) | jump | rim
     s = suspect.nonzero().squeeze(1)
     if s.numel() == 0:
-        return gid
+        return gid, t_own, bary_own
+    # the 3x3 neighbourhood's ids of each suspect (-1 outside the image)
+    row, col = (s % (h * w)) // w, s % w
+    dr = torch.tensor([-1, -1, -1, 0, 0, 0, 1, 1, 1])
+    dc = torch.tensor([-1, 0, 1, -1, 0, 1, -1, 0, 1])
+    rr, cc = row[:, None] + dr, col[:, None] + dc
+    inb = (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
+    nb_index = (s - s % (h * w))[:, None] + rr.clamp(0, h - 1) * w + cc.clamp(0, w - 1)
+    nbs = torch.where(inb, flat[nb_index], -1)                                    # [S, 9]
     corner_w, ptr, vfaces = arrays.vertex_faces
     # (suspect, neighbour face) -> (suspect, welded corner), deduplicated -> (suspect, candidate face)
-    nbs = nb[s]
     pair_s, pair_k = (nbs >= 0).nonzero(as_tuple=True)
     sw_s = pair_s.repeat_interleave(3)
     sw_w = corner_w[nbs[pair_s, pair_k]].reshape(-1)
@@ -373,17 +383,34 @@ def _resolve_edges(arrays: SceneArrays, gid: torch.Tensor, origins: torch.Tensor
     ok = (bary.min(-1).values >= -tol) & (t > 0)
     t = torch.where(ok, t, torch.full_like(t, float("inf")))
     best = torch.full((s.numel(),), float("inf"), dtype=F64).scatter_reduce(0, cand_s, t, "amin")
-    win = ok & (t == best[cand_s])
+    win = (ok & (t == best[cand_s])).nonzero().squeeze(1)
+    # one winner per suspect: candidates are sorted by (suspect, face), so on an exact tie the
+    # smallest face id wins, deterministically
+    ws = cand_s[win]
+    first = torch.ones_like(ws, dtype=torch.bool)
+    first[1:] = ws[1:] != ws[:-1]
+    win = win[first]
     choice = torch.full((s.numel(),), -1, dtype=torch.int64)
     choice[cand_s[win]] = cand_f[win]
+    win_t = torch.zeros(s.numel(), dtype=F64)
+    win_b = torch.zeros(s.numel(), 3, dtype=F64)
+    win_t[cand_s[win]] = t[win]
+    win_b[cand_s[win]] = bary[win]
     out = flat.clone()
     out[s] = choice
-    return out.reshape(b, h, w)
+    # distances and barycentrics of the final foreground, in its flat order
+    t_all = torch.zeros(b * h * w, dtype=F64)
+    b_all = torch.zeros(b * h * w, 3, dtype=F64)
+    t_all[idx], b_all[idx] = t_own, bary_own
+    t_all[s], b_all[s] = win_t, win_b
+    final = (out >= 0).nonzero().squeeze(1)
+    return out.reshape(b, h, w), t_all[final], b_all[final]
 
 
 def _assemble(scene: Scene, width: int, height: int, gid: torch.Tensor, dtype: torch.dtype,
-              arrays: SceneArrays | None = None) -> GBuffer:
-    """A GBuffer from global face ids per pixel ``[B, H, W]`` (-1 background)."""
+              arrays: SceneArrays | None = None, hits: tuple[torch.Tensor, torch.Tensor] | None = None) -> GBuffer:
+    """A GBuffer from global face ids per pixel ``[B, H, W]`` (-1 background); ``hits``: the float64
+    distances ``[N]`` and barycentrics ``[N, 3]`` of the foreground when already known."""
     b = len(scene.cameras)
     arrays = arrays or SceneArrays.of(scene)
     mask = gid >= 0
@@ -395,8 +422,10 @@ def _assemble(scene: Scene, width: int, height: int, gid: torch.Tensor, dtype: t
     triangle = torch.where(mask, gid - offsets[inst.clamp(0, len(scene.objects) - 1)], -1)
     origins = torch.stack([c.origin() for c in scene.cameras])                   # [B, 3]
     dirs = torch.stack([c.ray_directions(width, height) for c in scene.cameras]).reshape(-1, 3)[fg]
-    o = origins[fg // (height * width)]
-    t, bary_fg = _moller_trumbore(o, dirs, arrays.vertices[arrays.faces[gface]])
+    if hits is None:
+        o = origins[fg // (height * width)]
+        hits = _moller_trumbore(o, dirs, arrays.vertices[arrays.faces[gface]])
+    t, bary_fg = hits
     bary = torch.zeros(b * height * width, 3, dtype=F64)
     bary[fg] = bary_fg
     gb = GBuffer(scene=scene, width=width, height=height, mask=mask, instance_id=instance,
@@ -418,5 +447,5 @@ def rasterize(scene: Scene, width: int, height: int, dtype: torch.dtype = torch.
     arrays = SceneArrays.of(scene)
     origins = torch.stack([c.origin() for c in scene.cameras])
     dirs = torch.stack([c.ray_directions(width, height) for c in scene.cameras])
-    gid = _resolve_edges(arrays, ids - 1, origins, dirs)
-    return _assemble(scene, width, height, gid, dtype, arrays)
+    gid, t, bary = _resolve_edges(arrays, ids - 1, origins, dirs)
+    return _assemble(scene, width, height, gid, dtype, arrays, hits=(t, bary))
