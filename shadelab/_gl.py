@@ -41,24 +41,14 @@ _lock = threading.RLock()      # one GL context per process; calls into it are s
 _instance: "GLRenderer | None" = None
 
 
-def _single_sample_renderer_class():
+def _single_sample_renderer_class(id_passes: bool = True):
+    """pyrender's Renderer with single-sampled offscreen buffers; for the id and depth passes
+    (``id_passes``) also drawing without culling and without material state."""
     import pyrender
     from OpenGL import GL
 
-    class _SingleSampleRenderer(pyrender.Renderer):
-        """pyrender's Renderer for id and depth passes: single-sampled offscreen buffers, no culling."""
-
-        def _bind_and_draw_primitive(self, primitive, pose, program, flags):
-            # Only the segmentation and depth-only paths run here; they need no material state.
-            program.set_uniform("M", pose)
-            primitive._bind()
-            GL.glDisable(GL.GL_CULL_FACE)
-            GL.glDisable(GL.GL_BLEND)
-            GL.glPolygonMode(GL.GL_FRONT_AND_BACK, GL.GL_FILL)
-            instances = 1 if primitive.poses is None else len(primitive.poses)
-            GL.glDrawElementsInstanced(primitive.mode, primitive.indices.size, GL.GL_UNSIGNED_INT,
-                                       ctypes.c_void_p(0), instances)
-            primitive._unbind()
+    class _SingleSample(pyrender.Renderer):
+        """pyrender's Renderer with its offscreen 'multisample' buffers allocated with 0 samples."""
 
         def _configure_main_framebuffer(self):
             w, h = self.viewport_width, self.viewport_height
@@ -83,6 +73,24 @@ def _single_sample_renderer_class():
                                              GL.GL_RENDERBUFFER, db)
             self._main_fb_dims = (w, h)
 
+    if not id_passes:
+        return _SingleSample
+
+    class _SingleSampleRenderer(_SingleSample):
+        """For id and depth passes: no culling, no material state."""
+
+        def _bind_and_draw_primitive(self, primitive, pose, program, flags):
+            # Only the segmentation and depth-only paths run here; they need no material state.
+            program.set_uniform("M", pose)
+            primitive._bind()
+            GL.glDisable(GL.GL_CULL_FACE)
+            GL.glDisable(GL.GL_BLEND)
+            GL.glPolygonMode(GL.GL_FRONT_AND_BACK, GL.GL_FILL)
+            instances = 1 if primitive.poses is None else len(primitive.poses)
+            GL.glDrawElementsInstanced(primitive.mode, primitive.indices.size, GL.GL_UNSIGNED_INT,
+                                       ctypes.c_void_p(0), instances)
+            primitive._unbind()
+
     return _SingleSampleRenderer
 
 
@@ -104,6 +112,8 @@ class GLRenderer:
         self._renderer = _single_sample_renderer_class()(1, 1)
         self._renderer._program_cache = ShaderProgramCache(shader_dir=str(_SHADER_DIR))
         self._depth_renderer = _single_sample_renderer_class()(1, 1)   # pyrender's depth-only shaders
+        self._forward_renderer = _single_sample_renderer_class(id_passes=False)(1, 1)
+        self._forward_renderer._program_cache = ShaderProgramCache(shader_dir=str(_SHADER_DIR / "blinn_phong"))
 
     def _scene(self, meshes: list[tuple[np.ndarray, np.ndarray]]):
         pr = self._pyrender
@@ -181,6 +191,58 @@ class GLRenderer:
         r.viewport_width, r.viewport_height = width, height
         flags = pr.RenderFlags.OFFSCREEN | pr.RenderFlags.DEPTH_ONLY | pr.RenderFlags.SKIP_CULL_FACES
         return np.array(r.render(scene, flags), dtype=np.float32)
+
+
+    def forward_blinn_phong(self, objects: list[dict], point_lights: list[tuple], directional_lights: list[tuple],
+                            pose: np.ndarray, yfov: float, width: int, height: int, znear: float, zfar: float,
+                            exposure: float) -> np.ndarray:
+        """pyrender's own forward pass with one GLSL Blinn-Phong shader (``shaders/blinn_phong``), one
+        sample per pixel: display sRGB ``[H, W, 3]`` uint8 of clip(radiance * exposure).
+
+        ``objects``: dicts of world-space ``vertices``, ``faces``, ``normals`` and ``kd``, ``ks`` (RGB),
+        ``exponent`` (<= 1e4); lights: (position, intensity RGB) and (direction travelled, irradiance RGB).
+        """
+        with _lock:
+            pr = self._pyrender
+            self._platform.make_current()
+            scene = pr.Scene(bg_color=np.zeros(4), ambient_light=np.array([exposure, 0.0, 0.0]))
+            for o in objects:
+                # (pyrender 0.1.50's SpecularGlossinessMaterial.glossinessFactor getter recurses forever)
+                mat = pr.MetallicRoughnessMaterial(baseColorFactor=list(o["kd"]) + [1.0], emissiveFactor=list(o["ks"]),
+                                                   roughnessFactor=float(o["exponent"]) / 1e4, metallicFactor=0.0,
+                                                   doubleSided=True)
+                prim = pr.Primitive(positions=np.ascontiguousarray(o["vertices"], dtype=np.float32),
+                                    normals=np.ascontiguousarray(o["normals"], dtype=np.float32),
+                                    indices=np.ascontiguousarray(o["faces"], dtype=np.uint32),
+                                    mode=pr.constants.GLTF.TRIANGLES, material=mat)
+                scene.add(pr.Mesh([prim]))
+            def split(rgb):                                          # pyrender: colour in [0, 1] times a scalar
+                rgb = np.asarray(rgb, dtype=np.float64)
+                peak = float(rgb.max()) or 1.0
+                return rgb / peak, peak
+
+            for position, intensity in point_lights:
+                m = np.eye(4)
+                m[:3, 3] = position
+                color, peak = split(intensity)
+                scene.add(pr.PointLight(color=color, intensity=peak), pose=m)
+            for direction, irradiance in directional_lights:
+                d = np.asarray(direction, dtype=np.float64)
+                d = d / np.linalg.norm(d)
+                z = -d                                               # pyrender: the light travels along -z
+                x = np.cross([0.0, 1.0, 0.0], z) if abs(z[1]) < 0.99 else np.cross([1.0, 0.0, 0.0], z)
+                x /= np.linalg.norm(x)
+                m = np.eye(4)
+                m[:3, 0], m[:3, 1], m[:3, 2] = x, np.cross(z, x), z
+                color, peak = split(irradiance)
+                scene.add(pr.DirectionalLight(color=color, intensity=peak), pose=m)
+            cam = pr.PerspectiveCamera(yfov=yfov, aspectRatio=width / height, znear=znear, zfar=zfar)
+            scene.add(cam, pose=pose)
+            r = self._forward_renderer
+            r.viewport_width, r.viewport_height = width, height
+            flags = pr.RenderFlags.OFFSCREEN | pr.RenderFlags.SKIP_CULL_FACES
+            color, _ = r.render(scene, flags)
+            return np.array(color[..., :3])
 
 
 def renderer() -> GLRenderer:

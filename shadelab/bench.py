@@ -6,6 +6,14 @@ and relMSE against each renderer's own high-sample image (each converges to its 
 ours samples pixel centres, Mitsuba box-filters), so that the time each needs to reach the same error
 can be read off, interpolated log-log, and compared.
 
+``shadelab bench kernels``: every registered technique that can shade
+``configs/bench/kernels_teapot.yaml`` (or the scene given), at 256² to 1024²: its kernel's throughput,
+the fraction of the machine's memory bandwidth it reaches (the bytes it must move at the least, its
+G-buffer channels in and its image out, over a copy bandwidth measured in the same run), and the ratio
+to pyrender's own per-pixel OpenGL shading (llvmpipe) of the same scene with one GLSL Blinn-Phong
+shader (:meth:`shadelab._gl.GLRenderer.forward_blinn_phong`, one sample per pixel, rasterisation and
+read-back included), beside our rasterisation plus kernel.
+
 ``shadelab bench raster``: on the teapot scene of ``configs/bench/raster_teapot.yaml``, for 256², 512²
 and 1024²: the visibility pass (pyrender/OSMesa), the float64 edge resolution and barycentrics, the
 derivation time of every G-buffer channel, and Embree casting the same primary rays. Each figure is
@@ -23,7 +31,7 @@ from typing import Callable
 import numpy as np
 import torch
 
-__all__ = ["bench_raster", "bench_reference", "median_time"]
+__all__ = ["bench_raster", "bench_reference", "bench_kernels", "gl_blinn_phong", "copy_bandwidth", "median_time"]
 
 _ROOT = Path(__file__).resolve().parent.parent
 
@@ -191,3 +199,81 @@ def bench_reference(size: int = 64, spps=(16, 32, 64, 128, 256, 512, 1024, 2048,
     print("  samples/s count our foreground pixels only (the background is never shaded) and all of "
           "Mitsuba's; Mitsuba's independent sampler converges as 1/N, our scrambled Sobol replicas faster")
     return {"rows": rows, "time_to_target": {"ours": t_o, "mitsuba": t_m}, "pixels": pixels}
+
+
+def copy_bandwidth(megabytes: int = 256, repeats: int = 5) -> float:
+    """Bytes per second of a large float32 tensor copy (read + write), the kernels' roofline."""
+    n = megabytes * 2 ** 20 // 4
+    src = torch.rand(n)
+    dst = torch.empty_like(src)
+    t = median_time(lambda: dst.copy_(src), repeats)
+    return 2 * n * 4 / t
+
+
+def gl_blinn_phong(scene, width: int, height: int, camera: int = 0, exposure: float = 1.0) -> np.ndarray:
+    """pyrender's GLSL Blinn-Phong image of a scene of blinn_phong materials and delta lights
+    (display sRGB ``[H, W, 3]`` uint8 of clip(radiance * exposure))."""
+    from . import _gl
+    from .raster import _near_far
+
+    objs = []
+    for o in scene.objects:
+        if o.material.model != "blinn_phong" or o.material.is_textured:
+            raise ValueError("the GLSL pass shades untextured blinn_phong materials only")
+        p = o.material.params
+        objs.append({"vertices": o.mesh.vertices.numpy(), "faces": o.mesh.faces.numpy(),
+                     "normals": o.mesh.normals.numpy(), "kd": p["kd"].tolist(), "ks": p["ks"].tolist(),
+                     "exponent": float(p["exponent"])})
+    points = [(light["position"], light["intensity"]) for light in scene.lights if light["type"] == "point"]
+    dirs = [(light["direction"], light["irradiance"]) for light in scene.lights if light["type"] == "directional"]
+    cam = scene.cameras[camera]
+    znear, zfar = _near_far(scene)[camera]
+    return _gl.renderer().forward_blinn_phong(objs, points, dirs, cam.world_from_camera().numpy(),
+                                              float(np.radians(cam.fov_deg)), width, height, znear, zfar, exposure)
+
+
+def bench_kernels(sizes=(256, 512, 1024), repeats: int = 5, scene_path: str | None = None,
+                  threads: int | None = None, keys: list[str] | None = None) -> list[dict]:
+    """Measure and print every technique's kernel on one scene; returns one dict per (technique, size)."""
+    from techniques.registry import list_techniques, technique
+
+    from .raster import CHANNELS, rasterize
+    from .scene import load_scene
+
+    if threads:
+        torch.set_num_threads(threads)
+    path = scene_path or str(_ROOT / "configs" / "bench" / "kernels_teapot.yaml")
+    scene = load_scene(path)
+    bw = copy_bandwidth()
+    print(f"kernel benchmark: {Path(path).name}, torch threads {torch.get_num_threads()}, median of {repeats} "
+          f"after a warm-up; copy bandwidth {bw / 1e9:.1f} GB/s (float32, read + write)")
+    techs = []
+    for key in keys or list(list_techniques()):
+        tech = technique(key)
+        reason = tech.supports(scene)
+        if reason:
+            print(f"  {key}: skipped ({reason})")
+            continue
+        techs.append((key, tech, tech.precompute(scene)))
+    rows = []
+    for n in sizes:
+        t_raster = median_time(lambda: rasterize(scene, n, n), repeats)
+        gb = rasterize(scene, n, n)
+        pixels = int(gb.mask.sum())
+        gl_ok = all(o.material.model == "blinn_phong" for o in scene.objects)
+        t_gl = median_time(lambda: gl_blinn_phong(scene, n, n), repeats) if gl_ok else float("nan")
+        print(f"\n{n}x{n}: {pixels} foreground pixels; rasterize {t_raster * 1e3:.1f} ms; "
+              f"pyrender GLSL Blinn-Phong frame {t_gl * 1e3:.1f} ms")
+        print(f"  {'technique':24s} {'kernel ms':>10s} {'Mpix/s':>8s} {'GB/s':>7s} {'of copy':>8s} "
+              f"{'kernel/GL':>10s} {'(raster+kernel)/GL':>19s}")
+        for key, tech, state in techs:
+            for ch in type(tech).needs:
+                gb.channel(ch)
+            t = median_time(lambda: tech.shade(gb, scene, state), repeats)
+            moved = pixels * 4 * (sum(CHANNELS[c] for c in type(tech).needs) + 3)
+            row = {"technique": key, "size": n, "kernel_s": t, "mpix_s": pixels / t / 1e6,
+                   "bandwidth_fraction": moved / t / bw, "gl_s": t_gl, "raster_s": t_raster}
+            rows.append(row)
+            print(f"  {key:24s} {t * 1e3:10.2f} {row['mpix_s']:8.2f} {moved / t / 1e9:7.2f} "
+                  f"{row['bandwidth_fraction']:8.1%} {t / t_gl:10.2f} {(t + t_raster) / t_gl:19.2f}")
+    return rows

@@ -113,6 +113,9 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                            threads=args.threads)
     elif args.what == "reference":
         bench.bench_reference(scene_path=args.scene, threads=args.threads)
+    elif args.what == "kernels":
+        bench.bench_kernels(sizes=tuple(args.sizes), repeats=args.repeats, scene_path=args.scene,
+                            threads=args.threads)
     return 0
 
 
@@ -139,7 +142,7 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--size", nargs=2, type=int, metavar=("W", "H"), help="image size (default: the file's)")
     g.set_defaults(func=_cmd_gbuffers)
     b = sub.add_parser("bench", help="benchmarks, measured side by side in one run")
-    b.add_argument("what", choices=["raster", "reference"])
+    b.add_argument("what", choices=["raster", "reference", "kernels"])
     b.add_argument("--sizes", nargs="+", type=int, default=[256, 512, 1024])
     b.add_argument("--repeats", type=int, default=5)
     b.add_argument("--scene", default=None, help="scene file (default configs/bench/raster_teapot.yaml)")
