@@ -281,15 +281,40 @@ class GBuffer:
         return _assemble(scene, self.width, self.height, gid, self.dtype)
 
 
-def _near_far(scene: Scene) -> list[tuple[float, float]]:
+def _near_far(scene: Scene, probe: int = 65) -> list[tuple[float, float]]:
+    """Per camera, (near, far) clip distances that keep the 24-bit depth buffer precise.
+
+    The depth buffer's resolution at distance z is about z^2 / (near 2^24), so near must be as large as
+    the scene allows: 0.8 of the smallest depth any visible surface can have, the smaller of the
+    in-frustum vertices' depths and of the first hits of a ``probe`` x ``probe`` grid of rays spanning
+    the image to its borders (a surface entering the frustum from outside reaches its least depth on
+    the border or at a vertex). Far encloses the scene's bounding sphere.
+    """
+    from .rays import RayScene
+
     lo, hi = scene.bounds()
     centre, radius = 0.5 * (lo + hi), 0.5 * float((hi - lo).norm())
+    rays = RayScene([o.mesh for o in scene.objects])
+    verts = torch.cat([o.mesh.vertices for o in scene.objects])
     out = []
     for cam in scene.cameras:
         dist = float((cam.origin() - centre).norm())
-        near = max(dist - radius, 0.0) * 0.9
-        near = max(near, 1e-4 * radius)
-        out.append((near, (dist + radius) * 1.1))
+        far = (dist + radius) * 1.1
+        right, up, forward = cam.basis()
+        rel = verts - cam.origin()
+        z = rel @ forward
+        t = np.tan(np.radians(cam.fov_deg) / 2.0)
+        inside = (z > 0) & ((rel @ up).abs() <= t * z * 1.01) & ((rel @ right).abs() <= t * z * 1.01 * 4.0)
+        depths = [float(z[inside].min())] if inside.any() else []
+        u = torch.linspace(-1.0, 1.0, probe, dtype=F64)
+        yy, xx = torch.meshgrid(u, u, indexing="ij")
+        # the grid spans a square frustum as wide as the widest aspect ratio we render (4:1)
+        d = (xx.reshape(-1, 1) * t * 4.0) * right + (yy.reshape(-1, 1) * t) * up + forward
+        hits = rays.intersect(cam.origin().expand(d.shape[0], 3), d / d.norm(dim=-1, keepdim=True))
+        if hits.hit.any():
+            depths.append(float((hits.t[hits.hit] / d[hits.hit].norm(dim=-1)).min()))
+        near = 0.8 * min(depths) if depths else max(dist - radius, 0.0) * 0.9
+        out.append((max(near, 1e-6 * radius, 1e-9), far))
     return out
 
 

@@ -174,3 +174,26 @@ def test_camera_matches_pixel_centre_convention():
     gb = sl.rasterize(sl.load_scene(spec), 64, 64)
     rows, cols = gb.mask[0].nonzero(as_tuple=True)
     assert rows.double().mean() < 32 and cols.double().mean() > 32
+
+
+def test_near_plane_is_tight_so_depth_precision_orders_close_surfaces():
+    """The z-buffer's resolution is ~ z^2 / (near 2^24): a near plane from the bounding sphere (3.6e-4
+    for this scene) let GL order the teapot's overlapping handle and body patches wrongly by 1e-3 of the
+    depth at 512^2. near must be a large fraction of the nearest visible depth, and never beyond it."""
+    from shadelab.raster import _near_far
+    scene = sl.load_scene(teapot_on_plane())
+    _, _, hits = _embree_reference(scene, 128, 96)
+    depth = sl.rasterize(scene, 128, 96, dtype=torch.float64).depth[..., 0]
+    for b, (near, far) in enumerate(_near_far(scene)):
+        visible = depth[b][depth[b] > 0]
+        assert 0.3 * visible.min() < near < visible.min() and far > visible.max()
+
+
+def test_overlapping_patches_resolve_to_the_nearest_at_higher_resolution():
+    spec = teapot_on_plane(cameras=[{"position": [-3, 0.3, 0.2]}])
+    scene = sl.load_scene(spec)
+    gb = sl.rasterize(scene, 512, 512, dtype=torch.float64)
+    o, d, hits = _embree_reference(scene, 512, 512)
+    fg = gb.mask.reshape(-1)
+    rel = (gb.position.reshape(-1, 3)[fg] - (o[fg] + hits.t[fg, None] * d[fg])).norm(dim=-1) / hits.t[fg]
+    assert rel.max() < 1e-5
