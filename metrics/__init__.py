@@ -17,7 +17,7 @@ Definitions (all over the foreground pixels of all cameras together and all thre
 
 from .display import REC709, luminance, reference_p99, tonemap
 from .error_maps import ERROR_MAP_SCALES, apply_colormap, error_map, write_error_maps, write_images
-from .plots import AXIS_LABELS, knob_order, pareto_front, plot_time_vs_error, scene_point_rows
+from .plots import AXIS_LABELS, curve_names, knob_order, pareto_front, plot_time_vs_error, scene_point_rows
 from .scores import KNOWN_METRICS, RELMSE_EPS, TABLE_METRICS, compare, flip_exposures, flip_map, ssim_map
 from .tables import RESULT_COLUMNS, format_cell, markdown_table, write_csv
 
@@ -25,4 +25,4 @@ __all__ = ["compare", "KNOWN_METRICS", "TABLE_METRICS", "RELMSE_EPS", "flip_map"
            "tonemap", "reference_p99", "luminance", "REC709",
            "error_map", "apply_colormap", "write_error_maps", "write_images", "ERROR_MAP_SCALES",
            "write_csv", "markdown_table", "format_cell", "RESULT_COLUMNS",
-           "pareto_front", "plot_time_vs_error", "knob_order", "scene_point_rows", "AXIS_LABELS"]
+           "pareto_front", "plot_time_vs_error", "knob_order", "curve_names", "scene_point_rows", "AXIS_LABELS"]

@@ -26,7 +26,7 @@ from typing import Any, Mapping, Sequence
 
 from shadelab.imageio import atomic_path
 
-__all__ = ["pareto_front", "plot_time_vs_error", "knob_order", "scene_point_rows", "AXIS_LABELS"]
+__all__ = ["pareto_front", "plot_time_vs_error", "knob_order", "curve_names", "scene_point_rows", "AXIS_LABELS"]
 
 #: Axis labels, with units, of the usual keys (others are labelled by their key).
 AXIS_LABELS = {
@@ -110,6 +110,34 @@ def knob_order(rows: Sequence[Mapping[str, Any]], knob_key: str | None = None,
         keyf = [tuple(_sort_key(p.get(k)) for k in varying) for p in params]
     order = sorted(range(len(rows)), key=lambda i: keyf[i])
     return order, labels
+
+
+def curve_names(rows: Sequence[Mapping[str, Any]], group_key: str = "technique",
+                knob_label_key: str | None = "params", knob_name_key: str = "knob") -> list[str]:
+    """The curve each row belongs to: its ``group_key`` value, split by its parameters other than the knob.
+
+    A technique swept along its knob and along another parameter (``precision``, a reparameterisation)
+    draws one curve per value of the other parameter, named e.g. ``"heidrich_seidel_ct (precision=8bit)"``;
+    only parameters that vary within the group appear in the name. ``row[knob_name_key]`` names the
+    knob parameter (results.csv's ``knob`` column); without it every parameter counts as the knob (one
+    curve per group).
+    """
+    groups: dict[str, list[int]] = {}
+    for i, r in enumerate(rows):
+        groups.setdefault(str(r.get(group_key, "")), []).append(i)
+    names = [""] * len(rows)
+    for group, members in groups.items():
+        others = []
+        for i in members:
+            knob = rows[i].get(knob_name_key)
+            params = _params(rows[i], knob_label_key) if knob not in (None, "") else {}
+            others.append({k: v for k, v in params.items() if k != knob})
+        keys = sorted({k for o in others for k in o})
+        varying = [k for k in keys if len({json.dumps(o.get(k), sort_keys=True, default=str) for o in others}) > 1]
+        for i, o in zip(members, others):
+            extra = ", ".join(f"{k}={o.get(k)}" for k in varying)
+            names[i] = f"{group} ({extra})" if extra else group
+    return names
 
 
 def _positive(value: Any) -> float | None:
@@ -199,8 +227,9 @@ def plot_time_vs_error(rows: Sequence[Mapping[str, Any]], path: str | Path, scen
     fig = Figure(figsize=(7.0, 5.0), dpi=120)
     ax = fig.add_subplot(1, 1, 1)
     groups: dict[str, list] = {}
-    for item in drawn:
-        groups.setdefault(str(item[0].get(group_key, "")), []).append(item)
+    names = curve_names([it[0] for it in drawn], group_key, knob_label_key)
+    for item, name in zip(drawn, names):
+        groups.setdefault(name, []).append(item)
     for name in sorted(groups):
         items = groups[name]
         order, labels = knob_order([it[0] for it in items], knob_key, knob_label_key)
