@@ -1,0 +1,109 @@
+"""heidrich_seidel_banks: Banks' anisotropic model from one 2D table, Heidrich and Seidel 1998 (§6.2.2, [27]).
+
+§6.2.2, Eq. 30: the Banks model for fibres along the tangent t depends on l.t and v.t alone (besides
+the n.l of the cosine), so Heidrich and Seidel [27] tabulate it in one 2D texture indexed by (l.t, v.t),
+computed per pixel (per vertex in [27], by the texture matrix) from the tangent, and multiply by the
+clamped n.l. The model is DESIGN.md's ``banks`` exactly (:mod:`shadelab.brdf.banks`):
+
+    f_r cos(theta_i) = [k_d/pi sqrt(1 - (l.t)^2) + k_s c_N max(sqrt(1-(l.t)^2) sqrt(1-(v.t)^2) - (l.t)(v.t), 0)^N] max(n.l, 0)
+
+with c_N = Gamma(N/2 + 3/2)/(2 sqrt(pi) Gamma(N/2 + 1)) (``banks_normalization``). The table has two
+channels on (l.t, v.t) in [-1, 1]^2: sqrt(1 - (l.t)^2)/pi and c_N max(...)^N; k_d and k_s multiply them
+per pixel (they are colours of the homogeneous material), and (n.l) is clamped per pixel with the
+hemisphere rule of :mod:`shadelab.shading`. The tangent is the G-buffer's (Gram-Schmidt against the
+shading normal, the BRDF module's local x), so the lookup coordinates are the exact model's.
+
+Choices: texel centres at the ends of [-1, 1] (the texture matrix maps +-1 onto the outer texel
+centres), bilinear with clamp to edge; ``precision`` (float32 by default; fp16 and 8bit range-scaled
+by the table's maximum, c_N ~ sqrt(N / 8 pi)) as in :mod:`techniques._tables`. One table per object
+(its exponent); homogeneous ``banks`` materials only; point and directional lights, no shadows. The
+precompute reads materials only: moving a light reuses it (dynamic lighting).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from shadelab.brdf import banks_normalization
+from shadelab.lights import incident
+from shadelab.shading import lit_side
+
+from . import _tables as T
+from .common import delta_lights, has_environment, models_of, object_groups, pixel_frame
+from .registry import Technique, register
+
+
+def banks_terms(lt: torch.Tensor, vt: torch.Tensor, exponent: float) -> torch.Tensor:
+    """The two Banks factors ``[..., 2]`` at (l.t, v.t) (float64, any shape): sqrt(1-lt^2)/pi and the lobe."""
+    sl = torch.sqrt((1.0 - lt * lt).clamp_min(0.0))
+    sv = torch.sqrt((1.0 - vt * vt).clamp_min(0.0))
+    base = (sl * sv - lt * vt).clamp(0.0, 1.0)
+    n = torch.as_tensor(float(exponent), dtype=torch.float64)
+    lobe = banks_normalization(n) * torch.where(base > 0, base ** n, torch.zeros_like(base))
+    return torch.stack([sl / math.pi, lobe], dim=-1)
+
+
+@register("heidrich_seidel_banks")
+class HeidrichSeidelBanks(Technique):
+    survey = "§6.2.2 [27]"
+    description = "Banks' anisotropic model from one 2D table indexed by (l.t, v.t), times the clamped n.l"
+    capabilities = frozenset({"certain_anisotropic", "dynamic_lighting"})
+    knob = "resolution"
+    reads = frozenset({"materials"})
+    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+
+    @dataclass(frozen=True)
+    class Params:
+        resolution: int = 64          # texels per axis of the (l.t, v.t) table
+        precision: str = "float32"    # float32 | fp16 | 8bit (range-scaled)
+
+        def validate(self) -> None:
+            T.check_resolution("resolution", self.resolution)
+            T.check_precision("precision", self.precision)
+
+    def supports(self, scene) -> str | None:
+        others = models_of(scene) - {"banks"}
+        if others:
+            return f"needs banks materials; the scene has {', '.join(sorted(others))}"
+        for o in scene.objects:
+            if o.material.is_textured:
+                return f"needs homogeneous materials (one table per exponent); object {o.name!r} is textured"
+        if has_environment(scene):
+            return "point and directional lights only; the scene has an environment light"
+        if not delta_lights(scene):
+            return "needs a point or directional light"
+        return None
+
+    def precompute(self, scene) -> dict:
+        """Per object: ``{"table": [R, R, 2] on (l.t, v.t) in [-1, 1]^2}``."""
+        p = self.params
+        objects = []
+        for o in scene.objects:
+            n = float(o.material.params_at(None, 1, torch.float64)["exponent"][0, 0])
+            objects.append({"table": T.build_2d(lambda a, b: banks_terms(a, b, n), p.resolution,
+                                                [-1.0, -1.0], [1.0, 1.0], p.precision, ends=True)})
+        return {"objects": objects}
+
+    def shade(self, gbuffer, scene, state) -> torch.Tensor:
+        """Radiance ``[B, H, W, 3]`` (G-buffer dtype); world directions ``[N, 3]``, tangent from the G-buffer."""
+        px = gbuffer.pixels()
+        dtype = gbuffer.dtype
+        frame = pixel_frame(px)
+        wo_l = frame.to_local(px.view)
+        groups = object_groups(scene, px, dtype)
+        total = torch.zeros(px.count, 3, dtype=dtype)
+        for light in delta_lights(scene):
+            wi, irradiance, _ = incident(light, px.position)
+            ok = lit_side(frame, px.geometric_normal, wi) & (wo_l[:, 2] > 0)
+            wi_l = frame.to_local(wi)
+            nl = wi_l[:, 2].clamp_min(0.0)
+            f = torch.zeros(px.count, 3, dtype=dtype)
+            for sel, _, params in groups:
+                k = int(px.instance[sel][0])
+                tab = T.lookup_2d(state["objects"][k]["table"], wi_l[sel, 0].clamp(-1, 1), wo_l[sel, 0].clamp(-1, 1))
+                f[sel] = (params["kd"].to(dtype) * tab[:, 0:1] + params["ks"].to(dtype) * tab[:, 1:2]) * nl[sel, None]
+            total += torch.where(ok[:, None], f * irradiance.to(dtype), 0.0)
+        return px.scatter(total)

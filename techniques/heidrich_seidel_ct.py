@@ -1,0 +1,180 @@
+"""heidrich_seidel_ct: Cook-Torrance from two 2D tables, Heidrich and Seidel 1999 (survey §6.2.2, [29]).
+
+§6.2.2 (Eq. 9 and the text after it): the Cook-Torrance specular term is split into factors that each
+depend on two dot products only, so that each factor is one 2D texture indexed by dot products the
+hardware can compute per pixel, and the lookups are multiplied in the combiners:
+
+    f_s cos(theta_i) = k_s * [F(h.l) D(n.h)] * [G(n.l, n.v) / (4 n.v)]
+
+(DESIGN.md's form 4(n.l)(n.v) replaces Eq. 9's pi(n.l)(n.v); the n.l of the cosine cancels one
+denominator). Table 1 holds F(h.l) D(n.h) (RGB: Schlick's F with the material's f0, or the exact
+conductor F with eta, k; Beckmann D with the material's roughness m); table 2 holds
+G1(l) G1(v) / (4 n.v) indexed by (n.l, n.v): the separable Walter-Smith G1 G1 of DESIGN.md, which is a
+function of n.l and n.v alone (the V-cavity G of Eq. 9 would also need v.h and would not fit).
+Everything comes from :mod:`shadelab.brdf` (``beckmann_d``, ``smith_g1``, ``CookTorrance.fresnel``).
+
+Choices:
+
+- D's axis is ``d_param``: ``"sqrt"`` (default) indexes by u = sqrt(1 - n.h), which is ~theta_h/sqrt(2)
+  near the peak, so a lobe of RMS slope m spans ~m/sqrt(2) of the axis at every roughness (the
+  survey's point that sharp highlights need a parameterisation that resolves them); ``"theta"``
+  indexes by theta_h / (pi/2) (an acos per pixel); ``"cos"`` is the naive n.h axis, in which a lobe of
+  m = 0.05 fills the last 0.25 % of the axis (kept for the reproduction figure).
+- Texel centres: texture coordinates are mapped (the texture matrix) so that the first and last texel
+  centres fall on the ends of each axis ([0, 1] for every dot product), so the peak n.h = 1 is a texel;
+  lookups are bilinear with clamp to edge (:mod:`techniques._tables`).
+- ``precision``: ``float32``, ``fp16`` or ``8bit``, each table range-scaled by its maximum (D reaches
+  1/(pi m^2); G/(4 n.v) reaches ~1/(6 m) at grazing view) and the scale multiplied after the lookup.
+- The diffuse term k_d/pi (n.l) and k_s are applied analytically per pixel (k_s is a constant of the
+  homogeneous material); the light's irradiance and the hemisphere rule of :mod:`shadelab.shading`
+  multiply the sum. No shadows.
+
+Homogeneous ``cook_torrance`` materials only (every object, no textured parameter); point and
+directional lights only. The precompute reads materials, never lights: a moving light reuses it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from shadelab.brdf import CookTorrance, beckmann_d, smith_g1, smith_g1_over_cos
+from shadelab.lights import incident
+from shadelab.shading import lit_side
+
+from . import _tables as T
+from .common import delta_lights, has_environment, models_of, object_groups, pixel_frame
+from .registry import Technique, register
+
+D_PARAMS = ("sqrt", "theta", "cos")
+
+
+def d_coordinate(nh: torch.Tensor, d_param: str) -> torch.Tensor:
+    """The D table's axis coordinate in [0, 1] of n.h ``[N]`` (clamped to [0, 1])."""
+    c = nh.clamp(0.0, 1.0)
+    if d_param == "sqrt":
+        return torch.sqrt(1.0 - c)
+    if d_param == "theta":
+        return torch.acos(c) / (0.5 * math.pi)
+    return c
+
+
+def d_cosine(u: torch.Tensor, d_param: str) -> torch.Tensor:
+    """Inverse of :func:`d_coordinate`: n.h at axis coordinate ``u`` (float64)."""
+    u = u.clamp(0.0, 1.0)
+    if d_param == "sqrt":
+        return 1.0 - u * u
+    if d_param == "theta":
+        return torch.cos(u * 0.5 * math.pi)
+    return u
+
+
+def _unit_at(cos_theta: torch.Tensor) -> torch.Tensor:
+    """Local unit vectors ``[M, 3]`` at polar cosine ``cos_theta`` ``[M]`` (azimuth 0)."""
+    c = cos_theta.clamp(0.0, 1.0)
+    return torch.stack([torch.sqrt((1.0 - c * c).clamp_min(0.0)), torch.zeros_like(c), c], dim=-1)
+
+
+def build_tables(material_params: dict, resolution: int, precision: str, d_param: str) -> dict:
+    """The two tables of one homogeneous ``cook_torrance`` material (parameters ``{name: [1, C]}``, float64).
+
+    ``fd``: F(h.l) D(n.h) ``[R, R, 3]`` on (h.l, D axis); ``g``: G1(l) G1(v)/(4 n.v) ``[R, R]`` on (n.l, n.v).
+    """
+    model = CookTorrance()
+    P = model.prepare(material_params, torch.zeros(1, 3, dtype=torch.float64))
+    m = P["roughness"][0, 0]
+
+    def fd(hl, u):
+        shape = hl.shape
+        h = _unit_at(d_cosine(u.reshape(-1), d_param))
+        D = beckmann_d(h, m.expand(h.shape[0]))
+        F = model.fresnel({k: v[:1].expand(h.shape[0], -1) for k, v in P.items()}, hl.reshape(-1).clamp(0, 1))
+        return (F * D[:, None]).reshape(*shape, 3)
+
+    def g(nl, nv):
+        shape = nl.shape
+        wl, wv = _unit_at(nl.reshape(-1)), _unit_at(nv.reshape(-1))
+        mm = m.expand(wl.shape[0])
+        val = 0.25 * smith_g1(wl, mm) * smith_g1_over_cos(wv, mm)
+        val = torch.where(nl.reshape(-1) > 0, val, torch.zeros_like(val))
+        return val.reshape(shape)
+
+    return {"fd": T.build_2d(fd, resolution, [0.0, 0.0], [1.0, 1.0], precision, ends=True),
+            "g": T.build_2d(g, resolution, [0.0, 0.0], [1.0, 1.0], precision, ends=True)}
+
+
+@register("heidrich_seidel_ct")
+class HeidrichSeidelCT(Technique):
+    survey = "§6.2.2 [29]"
+    description = ("Cook-Torrance from two 2D tables, F(h.l)D(n.h) and G(n.l, n.v)/(n.v), looked up "
+                   "bilinearly per pixel and multiplied (Heidrich-Seidel 1999)")
+    capabilities = frozenset({"certain_isotropic", "dynamic_lighting"})
+    knob = "resolution"
+    reads = frozenset({"materials"})
+    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+
+    @dataclass(frozen=True)
+    class Params:
+        resolution: int = 64          # texels per axis of both tables
+        precision: str = "float32"    # float32 | fp16 | 8bit (range-scaled)
+        d_param: str = "sqrt"         # D axis: sqrt(1 - n.h) | theta_h | n.h (naive)
+
+        def validate(self) -> None:
+            T.check_resolution("resolution", self.resolution)
+            T.check_precision("precision", self.precision)
+            if self.d_param not in D_PARAMS:
+                raise ValueError(f"d_param: must be one of {', '.join(D_PARAMS)}, got {self.d_param!r}")
+
+    def supports(self, scene) -> str | None:
+        others = models_of(scene) - {"cook_torrance"}
+        if others:
+            return f"needs cook_torrance materials; the scene has {', '.join(sorted(others))}"
+        for o in scene.objects:
+            if o.material.is_textured:
+                return (f"needs homogeneous materials (one table pair per material); object {o.name!r} has "
+                        f"textured parameters")
+        if has_environment(scene):
+            return "point and directional lights only; the scene has an environment light"
+        if not delta_lights(scene):
+            return "needs a point or directional light"
+        return None
+
+    def precompute(self, scene) -> dict:
+        """Per object: ``{"fd": table [R, R, 3], "g": table [R, R]}`` (see :func:`build_tables`)."""
+        p = self.params
+        objects = []
+        for o in scene.objects:
+            params = o.material.params_at(None, 1, torch.float64)
+            objects.append(build_tables(params, p.resolution, p.precision, p.d_param))
+        return {"objects": objects}
+
+    def shade(self, gbuffer, scene, state) -> torch.Tensor:
+        """Radiance ``[B, H, W, 3]`` in the G-buffer's dtype; directions world ``[N, 3]``, local per pixel."""
+        px = gbuffer.pixels()
+        dtype = gbuffer.dtype
+        frame = pixel_frame(px)
+        wo_l = frame.to_local(px.view)
+        groups = object_groups(scene, px, dtype)
+        total = torch.zeros(px.count, 3, dtype=dtype)
+        d_param = self.params.d_param
+        for light in delta_lights(scene):
+            wi, irradiance, _ = incident(light, px.position)
+            ok = lit_side(frame, px.geometric_normal, wi) & (wo_l[:, 2] > 0)
+            wi_l = frame.to_local(wi)
+            hv = wi_l + wo_l
+            h = hv / hv.norm(dim=-1, keepdim=True).clamp_min(torch.finfo(dtype).tiny)
+            nl, nv, nh = wi_l[:, 2], wo_l[:, 2], h[:, 2]
+            hl = (h * wi_l).sum(-1)
+            f = torch.zeros(px.count, 3, dtype=dtype)
+            for sel, _, params in groups:
+                k = int(px.instance[sel][0])
+                tabs = state["objects"][k]
+                fd = T.lookup_2d(tabs["fd"], hl[sel], d_coordinate(nh[sel], d_param))
+                g = T.lookup_2d(tabs["g"], nl[sel], nv[sel])
+                spec = params["ks"].to(dtype) * fd * g[:, None]
+                diff = params["kd"].to(dtype) * (nl[sel].clamp_min(0.0) / math.pi)[:, None]
+                f[sel] = diff + spec
+            total += torch.where(ok[:, None], f * irradiance.to(dtype), 0.0)
+        return px.scatter(total)

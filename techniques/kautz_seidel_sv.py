@@ -1,0 +1,230 @@
+"""kautz_seidel_sv: per-pixel shift-variant analytic BRDFs with table lookups, Kautz and Seidel 2000 (§6.3.2, [37]).
+
+§6.3.2: [37] evaluates analytic models per pixel with their parameters read from textures (so the
+BRDF varies over the surface: shift-variant), in the perturbed frame of a bump map, and replaces what
+the fragment hardware of the time could not compute (exponentiation, exp, tan, ...) by texture lookups.
+Models here (DESIGN.md, :mod:`shadelab.brdf`): ``ashikhmin_shirley`` (the anisotropic Phong standing for
+[37]'s anisotropic Blinn-Phong), ``ward`` [77] and ``lafortune`` [42, 50] (and ``lambert``, which needs
+no table, so that a scene's ground can be served).
+
+What is a table and what is arithmetic (the choice made, as a 2002 fragment shader had to):
+
+- arithmetic, evaluated exactly as the model defines it: +, -, x, /, dot products, normalisation and
+  sqrt (a normalisation cube map / the combiners' renormalise), max, integer powers (Schlick's
+  (1 - v.h)^5 by multiplication), the components of the half vector, hence tan^2 theta_h =
+  (h_x^2 + h_y^2)/h_z^2 and Ward's exponent argument;
+- tables (transcendental functions): two 1D tables of ``resolution`` texels at ``precision``
+  (:mod:`techniques._tables`, linear filtering, clamp to edge, texel centres mapped onto the domain's
+  ends):
+  ``neglog``: L(x) = -log(x) on x in [0, X_MAX] (X_MAX = max(1, max |c| of the Lafortune lobes), L(0)
+  capped at ``L_CAP``), and ``exp``: E(y) = exp(-y) on y in [Y_MIN, ``Y_MAX``]
+  (Y_MIN = -max n * log X_MAX <= 0, for Lafortune lobes whose scale exceeds 1).
+  Then x^e = E(e L(x)) for the spatially varying exponents (Ashikhmin-Shirley's (n.h)^e(h),
+  Lafortune's s^n (a.l)^n), and Ward's exp(-tan^2 theta_h (...)) = E(argument).
+
+Everything else follows the model's code in :mod:`shadelab.brdf.microfacet` and
+:mod:`shadelab.brdf.lafortune` term by term, so at high resolution in float32 the technique converges
+to the exact model. Parameters per pixel come from the material's textures at the G-buffer's UV
+(``Material.params_at``); the bump or normal map is in the G-buffer's shading normal, and the hemisphere
+rule of :mod:`shadelab.shading` decides which light counts. Point and directional lights, no shadows.
+The precompute reads materials only (the table ranges).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from shadelab.brdf import schlick
+from shadelab.lights import incident
+from shadelab.shading import lit_side
+from shadelab.texture import CheckerTexture, ConstantTexture, ImageTexture
+
+from . import _tables as T
+from .common import delta_lights, has_environment, models_of, object_groups, pixel_frame
+from .registry import Technique, register
+
+MODELS = ("ashikhmin_shirley", "ward", "lafortune", "lambert")
+LOG_MAX = 40.0      # x^e is capped at e^40, the cap of shadelab.brdf.lafortune's lobes
+Y_MAX = 40.0        # exp(-y) beyond 40 (4e-18) is clamped to the edge texel
+
+
+def _range(v) -> tuple[float, float]:
+    """(min, max) of a material parameter: a constant tensor or a texture."""
+    if isinstance(v, torch.Tensor):
+        return float(v.min()), float(v.max())
+    if isinstance(v, ImageTexture):
+        return float(v.image.min()), float(v.image.max())
+    if isinstance(v, CheckerTexture):
+        return min(float(v.a.min()), float(v.b.min())), max(float(v.a.max()), float(v.b.max()))
+    if isinstance(v, ConstantTexture):
+        return float(v.value.min()), float(v.value.max())
+    raise TypeError(f"cannot bound a parameter of type {type(v).__name__}")
+
+
+def table_ranges(scene) -> dict:
+    """The domains of the tables, from the scene's materials: ``{"as": (e_lo, e_hi)}`` over the
+    Ashikhmin-Shirley exponents n_u, n_v, ``{"laf": (e_lo, e_hi, x_max)}`` over the Lafortune lobes'
+    exponents and the largest lobe scale max |c| (>= 1)."""
+    out = {}
+    for o in scene.objects:
+        m = o.material
+        if m.model == "ashikhmin_shirley":
+            lo, hi = out.get("as", (math.inf, -math.inf))
+            for name in ("nu", "nv"):
+                a, b = _range(m.params[name]) if name in m.params else (100.0, 100.0)
+                lo, hi = min(lo, a), max(hi, b)
+            out["as"] = (lo, hi)
+        elif m.model == "lafortune" and m.lobes:
+            lo, hi, xm = out.get("laf", (math.inf, -math.inf, 1.0))
+            for lobe in m.lobes:
+                a, b = _range(lobe["n"])
+                cl, ch = _range(lobe["c"])
+                lo, hi, xm = min(lo, a), max(hi, b), max(xm, abs(cl), abs(ch))
+            out["laf"] = (lo, hi, xm * (1.0 + 1e-6))
+    return out
+
+
+def pow_table(resolution: int, precision: str, e_lo: float, e_hi: float, x_max: float = 1.0) -> dict:
+    """2D table of x^e on (u, e): x = x_max (1 - u^2) (u = sqrt(1 - x/x_max) in [0, 1], which resolves
+    the sharp end of x^e near x = x_max as D's axis does in heidrich_seidel_ct) and e in [e_lo, e_hi]."""
+    if e_hi <= e_lo:
+        e_hi = e_lo + 1.0                                   # one exponent: its column is an exact texel
+
+    def fn(u, e):
+        x = x_max * (1.0 - u * u).clamp_min(0.0)
+        # capped at e^40 as shadelab.brdf.lafortune caps s^n (a.l)^n (absurd lobes only; finite in float32)
+        return torch.where(x > 0, torch.exp((e * torch.log(x.clamp_min(1e-300))).clamp(max=LOG_MAX)),
+                           torch.zeros_like(x))
+    tab = T.build_2d(fn, resolution, [0.0, e_lo], [1.0, e_hi], precision, ends=True)
+    tab["x_max"] = float(x_max)
+    return tab
+
+
+def table_pow(table: dict, x: torch.Tensor, e: torch.Tensor) -> torch.Tensor:
+    """x^e ``[N]`` by one bilinear lookup of :func:`pow_table` (x in [0, x_max], clamp to edge in e)."""
+    u = torch.sqrt((1.0 - x / table["x_max"]).clamp(0.0, 1.0))
+    return T.lookup_2d(table, u, e)
+
+
+def build_tables(resolution: int, precision: str, ranges: dict) -> dict:
+    """``{"exp": 1D exp(-y) on [0, Y_MAX]}``, plus ``"pow_as"`` / ``"pow_laf"`` (:func:`pow_table`) for the
+    models present."""
+    out = {"exp": T.build_1d(lambda y: torch.exp(-y), resolution, 0.0, Y_MAX, precision, ends=True)}
+    if "as" in ranges:
+        out["pow_as"] = pow_table(resolution, precision, *ranges["as"])
+    if "laf" in ranges:
+        lo, hi, xm = ranges["laf"]
+        out["pow_laf"] = pow_table(resolution, precision, lo, hi, xm)
+    return out
+
+
+def _ashikhmin_shirley(tables, wi, wo, P):
+    """Terms of :class:`shadelab.brdf.AshikhminShirley` ``[n, 3]``, (n.h)^e from the 2D pow table."""
+    tiny = torch.finfo(wi.dtype).tiny
+    rd, rs = P["rd"], P["rs"]
+    nu, nv = P["nu"][:, 0], P["nv"][:, 0]
+    nl, nvv = wi[:, 2], wo[:, 2]
+    hv = wi + wo
+    h = hv / hv.norm(dim=-1, keepdim=True).clamp_min(tiny)
+    vh = (wo * h).sum(-1)
+    rho2 = hv[:, 0] ** 2 + hv[:, 1] ** 2
+    ex = torch.where(rho2 > 0, (nu * hv[:, 0] ** 2 + nv * hv[:, 1] ** 2) / rho2.clamp_min(tiny), nu)
+    lobe = torch.sqrt((nu + 1.0) * (nv + 1.0)) / (8.0 * math.pi) * table_pow(tables["pow_as"], h[:, 2].clamp(0.0, 1.0), ex)
+    F = schlick(rs, vh)
+    cos_ratio = nl / torch.maximum(nl, nvv).clamp_min(tiny)
+    spec = F * (lobe * cos_ratio / vh.clamp_min(1e-20))[:, None]
+    damp = (1.0 - (1.0 - 0.5 * nl) ** 5) * (1.0 - (1.0 - 0.5 * nvv) ** 5)
+    diff = 28.0 / (23.0 * math.pi) * rd * (1.0 - rs) * (damp * nl)[:, None]
+    return diff + spec
+
+
+def _ward(tables, wi, wo, P):
+    """Terms of :class:`shadelab.brdf.Ward` ``[n, 3]``, exp(-.) from the 1D table."""
+    ax, ay = P["alpha_x"][:, 0], P["alpha_y"][:, 0]
+    hv = wi + wo
+    hz2 = (hv[:, 2] ** 2).clamp_min(torch.finfo(hv.dtype).tiny)
+    arg = ((hv[:, 0] ** 2 / (ax * ax) + hv[:, 1] ** 2 / (ay * ay)) / hz2).clamp(max=1e30)
+    ratio = torch.sqrt(wi[:, 2] / wo[:, 2].clamp_min(1e-20))
+    spec = T.lookup_1d(tables["exp"], arg) * ratio / (4.0 * math.pi * ax * ay)
+    return P["kd"] * (wi[:, 2:3] / math.pi) + P["ks"] * spec[:, None]
+
+
+def _lafortune(tables, wi, wo, P):
+    """Terms of :class:`shadelab.brdf.Lafortune` ``[n, 3]``: max(c . (v o l), 0)^n from the 2D pow table."""
+    out = P["kd"] * (wi[:, 2:3] / math.pi)
+    rho = P.get("lobes_rho")
+    if rho is None or rho.shape[1] == 0:
+        return out
+    c, ex = P["lobes_c"], P["lobes_n"]
+    for i in range(rho.shape[1]):                                   # over lobes, not pixels
+        base = (c[:, i] * wo * wi).sum(-1)
+        val = torch.where(base > 0, table_pow(tables["pow_laf"], base.clamp_min(0.0), ex[:, i]),
+                          torch.zeros_like(base))
+        out = out + rho[:, i] * (val * wi[:, 2])[:, None]
+    return out
+
+
+_KERNELS = {"ashikhmin_shirley": _ashikhmin_shirley, "ward": _ward, "lafortune": _lafortune}
+
+
+@register("kautz_seidel_sv")
+class KautzSeidelSV(Technique):
+    survey = "§6.3.2 [37]"
+    description = ("per-pixel shift-variant Ashikhmin-Shirley / Ward / Lafortune from textured parameters, "
+                   "with pow and exp as 1D table lookups (Kautz-Seidel 2000)")
+    capabilities = frozenset({"certain_anisotropic", "shift_variant", "bump_mapping"})
+    knob = "resolution"
+    reads = frozenset({"materials"})
+    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view", "uv")
+
+    @dataclass(frozen=True)
+    class Params:
+        resolution: int = 256         # texels of each 1D table (-log x and exp(-y))
+        precision: str = "float32"    # float32 | fp16 | 8bit (range-scaled)
+
+        def validate(self) -> None:
+            T.check_resolution("resolution", self.resolution)
+            T.check_precision("precision", self.precision)
+
+    def supports(self, scene) -> str | None:
+        others = models_of(scene) - set(MODELS)
+        if others:
+            return (f"needs ashikhmin_shirley, ward or lafortune materials; the scene has "
+                    f"{', '.join(sorted(others))}")
+        if has_environment(scene):
+            return "point and directional lights only; the scene has an environment light"
+        if not delta_lights(scene):
+            return "needs a point or directional light"
+        return None
+
+    def precompute(self, scene) -> dict:
+        """``{"tables": {"exp": 1D [R], "pow_as"/"pow_laf": 2D [R, R]}}`` (ranges from the scene's materials)."""
+        return {"tables": build_tables(self.params.resolution, self.params.precision, table_ranges(scene))}
+
+    def shade(self, gbuffer, scene, state) -> torch.Tensor:
+        """Radiance ``[B, H, W, 3]`` in the G-buffer's dtype; world ``[N, 3]`` directions, local per pixel."""
+        px = gbuffer.pixels()
+        dtype = gbuffer.dtype
+        frame = pixel_frame(px)
+        wo_l = frame.to_local(px.view)
+        groups = object_groups(scene, px, dtype)
+        tables = state["tables"]
+        total = torch.zeros(px.count, 3, dtype=dtype)
+        for light in delta_lights(scene):
+            wi, irradiance, _ = incident(light, px.position)
+            wi_l = frame.to_local(wi)
+            ok = lit_side(frame, px.geometric_normal, wi) & (wo_l[:, 2] > 0) & (wi_l[:, 2] > 0)
+            f = torch.zeros(px.count, 3, dtype=dtype)
+            for sel, model, params in groups:
+                wi_s = torch.where(ok[sel, None], wi_l[sel], torch.tensor([0.0, 0.0, 1.0], dtype=dtype))
+                wo_s = torch.where(ok[sel, None], wo_l[sel], torch.tensor([0.0, 0.0, 1.0], dtype=dtype))
+                if model.key == "lambert":
+                    f[sel] = model.eval(wi_s, wo_s, params)
+                    continue
+                P = model.prepare(params, wo_s)
+                f[sel] = _KERNELS[model.key](tables, wi_s, wo_s, P)
+            total += torch.where(ok[:, None], f * irradiance.to(dtype), 0.0)
+        return px.scatter(total)

@@ -1,0 +1,172 @@
+"""heidrich_seidel_banks: the (l.t, v.t) table converges to the exact Banks model on an anisotropic torus."""
+
+import copy
+from pathlib import Path
+
+import pytest
+import torch
+
+import shadelab as sl
+from shadelab.reference import render_reference
+from shadelab.scene import read_yaml
+from techniques.common import direct_delta
+from techniques.registry import technique
+
+ROOT = Path(__file__).resolve().parents[2]
+PROBE = ROOT / "configs/scenes/tables_banks_torus.yaml"
+W, H = 64, 48
+
+
+def relmse(x, y, mask, var=None):
+    """mean((x - y)^2/(y^2 + 0.01)) over the foreground, minus the reference noise when ``var`` is given."""
+    x, y = x[mask].double(), y[mask].double()
+    e = ((x - y) ** 2 / (y * y + 0.01)).mean()
+    if var is not None:
+        e = e - (var[mask].double() / (y * y + 0.01)).mean()
+    return float(e)
+
+
+def exact(gb, scene):
+    return gb.pixels().scatter(direct_delta(gb, scene))
+
+
+def shade(scene, gb, **params):
+    tech = technique("heidrich_seidel_banks", **params)
+    assert tech.supports(scene) is None
+    return tech.shade(gb, scene, tech.precompute(scene))
+
+
+@pytest.fixture(scope="module")
+def probe():
+    scene = sl.load_scene(PROBE)
+    gb = sl.rasterize(scene, W, H)
+    return scene, gb, render_reference(scene, gb, spp=64, replicas=8)
+
+
+def test_error_bound_against_the_reference_on_an_anisotropic_torus(probe):
+    scene, gb, ref = probe
+    img = shade(scene, gb)                                   # 64 x 64 texels, float32
+    assert img.shape == (2, H, W, 3) and img.dtype == torch.float32
+    assert (img[~gb.mask] == 0).all()
+    # measured 2.5e-5: bilinear error across the N = 40 cone (width ~1/sqrt(40) rad, ~5 texels of v.t);
+    # the reference is exact here (a point light, no shadows). Bound: measured x 2.
+    assert relmse(img, ref.radiance, gb.mask, ref.variance) < 5e-5
+
+
+def _banks_with_turned_fibres(gb, scene):
+    """The exact Banks image with each pixel's fibres along the bitangent instead of the tangent."""
+    from shadelab.lights import incident
+    from shadelab.shading import lit_side
+    from techniques.common import delta_lights, object_groups, pixel_frame
+    px = gb.pixels()
+    frame = pixel_frame(px)
+    turn = lambda v: torch.stack([v[:, 1], -v[:, 0], v[:, 2]], dim=-1)      # (t, b, n) -> (b, -t, n)
+    wo = turn(frame.to_local(px.view))
+    out = torch.zeros(px.count, 3, dtype=gb.dtype)
+    for light in delta_lights(scene):
+        wi_w, e, _ = incident(light, px.position)
+        ok = lit_side(frame, px.geometric_normal, wi_w)
+        wi = turn(frame.to_local(wi_w))
+        for sel, model, params in object_groups(scene, px, gb.dtype):
+            out[sel] += torch.where(ok[sel, None], model.eval(wi[sel], wo[sel], params) * e[sel].to(gb.dtype), 0.0)
+    return px.scatter(out)
+
+
+def test_the_highlight_follows_the_tangent(probe):
+    """Certain anisotropic: on the torus (UV tangent turning around the ring) the table matches the exact
+    Banks model, and is far from the same model with the fibres turned by 90 degrees."""
+    scene, gb, _ = probe
+    img = shade(scene, gb, resolution=128)
+    assert relmse(img, exact(gb, scene), gb.mask) < 5e-6              # measured 1.5e-6
+    turned = _banks_with_turned_fibres(gb, scene)
+    assert relmse(img, turned, gb.mask) > 1e-2                        # an anisotropic difference, ~1e4 x the error
+
+
+def test_converges_along_the_resolution(probe):
+    scene, gb, _ = probe
+    ex = exact(gb, scene)
+    errs = [relmse(shade(scene, gb, resolution=r), ex, gb.mask) for r in (16, 32, 64, 128, 256)]
+    for a, b in zip(errs, errs[1:]):
+        assert b <= a * 1.0001 + 1e-12                      # doubling never worse
+    assert errs[-1] < errs[0] / 1000                         # measured 5.4e-3 -> 9e-8
+
+
+def test_single_and_batched_cameras_agree():
+    spec = read_yaml(PROBE)
+    scene = sl.load_scene(spec)
+    both = shade(scene, sl.rasterize(scene, 32, 24))
+    for b in range(2):
+        one = copy.deepcopy(spec)
+        one["cameras"] = [spec["cameras"][b]]
+        s1 = sl.load_scene(one)
+        assert torch.allclose(shade(s1, sl.rasterize(s1, 32, 24))[0], both[b], rtol=1e-6, atol=1e-7)
+
+
+@pytest.mark.parametrize("exponent,intensity", [(1.0, 1e-6), (1e4, 1e6), (300.0, 1.0)])
+def test_stress_inputs_stay_finite(exponent, intensity):
+    """Grazing light and view, exponents 1 to 1e4, intensities 1e-6 to 1e6; a sphere seen at its pole,
+    where the UV tangent is parallel to the normal (the frame's Gram-Schmidt fallback)."""
+    spec = read_yaml(PROBE)
+    spec["objects"][0]["material"]["exponent"] = exponent
+    spec["objects"].append({"name": "pole", "geometry": {"type": "sphere", "radius": 0.3, "subdivisions": 3},
+                            "transform": {"translate": [1.2, 0.3, 0.5]},
+                            "material": {"type": "banks", "kd": 0.3, "ks": 0.6, "exponent": exponent}})
+    spec["lights"] = [{"type": "point", "position": [0, 0.01, 3], "intensity": [intensity] * 3},
+                      {"type": "directional", "direction": [1, 0, 0], "irradiance": [intensity] * 3}]
+    spec["cameras"] = [{"position": [0, 0.02, 3], "look_at": [0, 0.0, 0]},
+                       {"position": [1.2, 3.0, 0.5001], "look_at": [1.2, 0.3, 0.5]}]
+    scene = sl.load_scene(spec)
+    gb = sl.rasterize(scene, 32, 24)
+    for p in ("float32", "fp16", "8bit"):
+        img = shade(scene, gb, resolution=16, precision=p)
+        assert torch.isfinite(img).all() and (img >= 0).all()
+    g64 = sl.rasterize(scene, 32, 24, dtype=torch.float64)
+    a, b = shade(scene, gb, resolution=64), shade(scene, g64, resolution=64)
+    assert b.dtype == torch.float64
+    assert relmse(a, b, gb.mask) < 1e-6
+
+
+def test_dynamic_lighting_reuses_the_precompute(probe):
+    scene, gb, _ = probe
+    tech = technique("heidrich_seidel_banks")
+    state = tech.precompute(scene)
+    moved = scene.with_spec(lights=[{"type": "point", "position": [-2.0, 1.5, 1.0], "intensity": [8, 8, 8]}])
+    assert tech.precompute_inputs(moved) == tech.precompute_inputs(scene)
+    gb2 = sl.rasterize(moved, W, H)
+    img = tech.shade(gb2, moved, state)
+    assert relmse(img, exact(gb2, moved), gb2.mask) < 5e-5   # the static probe's bound
+    assert relmse(img, tech.shade(gb, scene, state), gb.mask) > 1e-2
+
+
+def test_unsupported_scenes_say_why():
+    tech = technique("heidrich_seidel_banks")
+    spec = read_yaml(PROBE)
+    other = copy.deepcopy(spec)
+    other["objects"][1]["material"] = {"type": "lambert"}
+    assert "banks" in tech.supports(sl.load_scene(other))
+    tex = copy.deepcopy(spec)
+    tex["objects"][0]["material"]["exponent"] = {"type": "checker", "values": [10, 40], "tiling": [4, 4]}
+    assert "textured" in tech.supports(sl.load_scene(tex))
+    env = copy.deepcopy(spec)
+    env["lights"] = [{"type": "environment", "map": {"type": "constant"}}]
+    assert "environment" in tech.supports(sl.load_scene(env))
+
+
+@pytest.mark.parametrize("field,value", [("resolution", 0), ("precision", "fp8")])
+def test_bad_parameters_name_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        technique("heidrich_seidel_banks", **{field: value})
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("exponent", [5.0, 40.0, 400.0])
+def test_full_resolution_range(exponent):
+    spec = read_yaml(PROBE)
+    spec["objects"][0]["material"]["exponent"] = exponent
+    scene = sl.load_scene(spec)
+    gb = sl.rasterize(scene, W, H)
+    ex = exact(gb, scene)
+    errs = [relmse(shade(scene, gb, resolution=r), ex, gb.mask) for r in (8, 16, 32, 64, 128, 256, 512)]
+    for a, b in zip(errs, errs[1:]):
+        assert b <= a * 1.0001 + 1e-12
+    assert errs[-1] < errs[0] / 1e4

@@ -1,0 +1,205 @@
+"""heidrich_seidel_ct: two 2D tables converge to the exact Cook-Torrance; precision and D axis matter."""
+
+import copy
+from pathlib import Path
+
+import pytest
+import torch
+
+import shadelab as sl
+from shadelab.reference import render_reference
+from shadelab.scene import read_yaml
+from techniques.common import direct_delta
+from techniques.registry import technique
+
+ROOT = Path(__file__).resolve().parents[2]
+PROBE = ROOT / "configs/scenes/tables_ct_spheres.yaml"
+W, H = 64, 48
+
+
+def relmse(x, y, mask, var=None):
+    """mean((x - y)^2/(y^2 + 0.01)) over the foreground, minus the reference noise when ``var`` is given."""
+    x, y = x[mask].double(), y[mask].double()
+    e = ((x - y) ** 2 / (y * y + 0.01)).mean()
+    if var is not None:
+        e = e - (var[mask].double() / (y * y + 0.01)).mean()
+    return float(e)
+
+
+def exact(gb, scene):
+    """The exact Cook-Torrance of the scene under its delta lights (the BRDF module's, unshadowed)."""
+    return gb.pixels().scatter(direct_delta(gb, scene))
+
+
+def shade(scene, gb, **params):
+    tech = technique("heidrich_seidel_ct", **params)
+    assert tech.supports(scene) is None
+    return tech.shade(gb, scene, tech.precompute(scene))
+
+
+@pytest.fixture(scope="module")
+def probe():
+    scene = sl.load_scene(PROBE)
+    gb = sl.rasterize(scene, W, H)
+    return scene, gb, render_reference(scene, gb, spp=64, replicas=8)
+
+
+def spec_with(**material):
+    spec = read_yaml(PROBE)
+    spec["cameras"] = spec["cameras"][:1]
+    for o in spec["objects"][:2]:
+        o["material"].update(material)
+    return spec
+
+
+def test_error_bound_against_the_reference(probe):
+    scene, gb, ref = probe
+    img = shade(scene, gb)                                   # defaults: 64 texels, float32, sqrt(1 - n.h) axis
+    assert img.shape == (2, H, W, 3) and img.dtype == torch.float32
+    assert (img[~gb.mask] == 0).all()
+    err = relmse(img, ref.radiance, gb.mask, ref.variance)
+    # measured 1.7e-4 (the bilinear error across the m = 0.05 gold lobe, 25 texels wide on the sqrt axis);
+    # the reference is exact here (delta lights, no shadows: noise ~1e-34). Bound: measured x 1.75.
+    assert err < 3e-4
+
+
+@pytest.mark.parametrize("m", [0.05, 0.2, 0.5])
+def test_converges_to_exact_cook_torrance_with_resolution(m):
+    scene = sl.load_scene(spec_with(roughness=m))
+    gb = sl.rasterize(scene, 48, 36)
+    ex = exact(gb, scene)
+    errs = [relmse(shade(scene, gb, resolution=r), ex, gb.mask) for r in (16, 32, 64, 128, 256)]
+    for a, b in zip(errs, errs[1:]):
+        assert b <= a * 1.0001 + 1e-12                      # doubling the resolution never makes it worse
+    assert errs[-1] < errs[0] / 1000                         # measured ratios 5e4 (m 0.05) to 7e5 (m 0.5)
+    assert errs[-1] < 2e-6                                   # measured <= 1.2e-6 at 256 texels (m = 0.05)
+
+
+def test_conductor_fresnel_is_tabulated_too():
+    """eta, k (the exact conductor Fresnel of shadelab.brdf) instead of Schlick's f0: the same convergence."""
+    scene = sl.load_scene(spec_with(roughness=0.2, eta=[0.2, 0.9, 1.1], k=[3.9, 2.4, 2.2]))
+    gb = sl.rasterize(scene, 48, 36)
+    ex = exact(gb, scene)
+    errs = [relmse(shade(scene, gb, resolution=r), ex, gb.mask) for r in (16, 64, 256)]
+    assert errs[0] > errs[1] > errs[2] and errs[2] < 1e-7                 # measured 5e-4, 2e-6, 8e-9 order
+
+
+def test_precision_ordering(probe):
+    scene, gb, _ = probe
+    ex = exact(gb, scene)
+    e = {p: relmse(shade(scene, gb, resolution=256, precision=p), ex, gb.mask) for p in ("float32", "fp16", "8bit")}
+    assert e["float32"] <= e["fp16"] * 1.05 + 1e-10        # fp16 rounding adds (~1e-8 here)
+    assert e["8bit"] > 10 * e["fp16"]                        # 8 bits: 1/255 of the peak D (measured ~2e-4 vs 1e-6)
+
+
+def test_sqrt_axis_resolves_a_sharp_lobe_that_the_naive_axis_cannot():
+    scene = sl.load_scene(spec_with(roughness=0.05))
+    gb = sl.rasterize(scene, 48, 36)
+    ex = exact(gb, scene)
+    e = {d: relmse(shade(scene, gb, resolution=64, d_param=d), ex, gb.mask) for d in ("sqrt", "theta", "cos")}
+    assert e["sqrt"] < e["cos"] / 100 and e["theta"] < e["cos"] / 100     # measured ~1e5 times better
+
+
+def test_single_and_batched_cameras_agree():
+    spec = read_yaml(PROBE)
+    scene = sl.load_scene(spec)
+    both = shade(scene, sl.rasterize(scene, 32, 24))
+    for b in range(2):
+        one = copy.deepcopy(spec)
+        one["cameras"] = [spec["cameras"][b]]
+        s1 = sl.load_scene(one)
+        assert torch.allclose(shade(s1, sl.rasterize(s1, 32, 24))[0], both[b], rtol=1e-6, atol=1e-7)
+
+
+def test_float32_and_float64_agree(probe):
+    scene, gb, _ = probe
+    g64 = sl.rasterize(scene, W, H, dtype=torch.float64)
+    a = shade(scene, gb, resolution=128)
+    b = shade(scene, g64, resolution=128)
+    assert b.dtype == torch.float64
+    assert relmse(a, b, gb.mask) < 1e-9
+
+
+@pytest.mark.parametrize("m,intensity", [(1e-3, 1e6), (1.0, 1e-6), (0.05, 1.0)])
+def test_stress_inputs_stay_finite(m, intensity):
+    """Grazing light and view over the ground, roughness 1e-3 to 1, intensities 1e-6 to 1e6, all precisions."""
+    spec = read_yaml(PROBE)
+    for o in spec["objects"]:
+        o["material"]["roughness"] = m
+    spec["lights"] = [{"type": "point", "position": [0, 0.01, 3], "intensity": [intensity] * 3},
+                      {"type": "directional", "direction": [1, 0, 0], "irradiance": [intensity] * 3}]
+    spec["cameras"] = [{"position": [0, 0.02, 3], "look_at": [0, 0.0, 0]}, {"position": [0, 3, 0.01]}]
+    scene = sl.load_scene(spec)
+    gb = sl.rasterize(scene, 32, 24)
+    for p in ("float32", "fp16", "8bit"):
+        img = shade(scene, gb, resolution=16, precision=p)
+        assert torch.isfinite(img).all() and (img >= 0).all()
+    g64 = sl.rasterize(scene, 32, 24, dtype=torch.float64)
+    a, b = shade(scene, gb, resolution=64), shade(scene, g64, resolution=64)
+    assert relmse(a, b, gb.mask) < 1e-6
+
+
+def test_dynamic_lighting_reuses_the_precompute(probe):
+    scene, gb, _ = probe
+    tech = technique("heidrich_seidel_ct")
+    state = tech.precompute(scene)
+    moved = scene.with_spec(lights=[{"type": "point", "position": [-2.0, 1.5, 1.0], "intensity": [8, 8, 8]}])
+    assert tech.precompute_inputs(moved) == tech.precompute_inputs(scene)
+    assert "lights" not in tech.precompute_inputs(scene)["scene"]
+    gb2 = sl.rasterize(moved, W, H)
+    img = tech.shade(gb2, moved, state)
+    # the same table error as the static probe's (bound and reason: test_error_bound_against_the_reference)
+    assert relmse(img, exact(gb2, moved), gb2.mask) < 3e-4
+    assert relmse(img, tech.shade(gb, scene, state), gb.mask) > 1e-2      # the light did move
+
+
+def test_unsupported_scenes_say_why():
+    tech = technique("heidrich_seidel_ct")
+    spec = read_yaml(PROBE)
+    other = copy.deepcopy(spec)
+    other["objects"][2]["material"] = {"type": "lambert"}
+    assert "cook_torrance" in tech.supports(sl.load_scene(other))
+    tex = copy.deepcopy(spec)
+    tex["objects"][0]["material"]["roughness"] = {"type": "checker", "values": [0.1, 0.4], "tiling": [4, 4]}
+    assert "textured" in tech.supports(sl.load_scene(tex))
+    env = copy.deepcopy(spec)
+    env["lights"] = [{"type": "environment", "map": {"type": "constant"}}]
+    assert "environment" in tech.supports(sl.load_scene(env))
+
+
+@pytest.mark.parametrize("field,value", [("resolution", 1), ("resolution", 2.5), ("precision", "int4"),
+                                         ("d_param", "log")])
+def test_bad_parameters_name_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        technique("heidrich_seidel_ct", **{field: value})
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("m", [0.05, 0.2, 0.5])
+def test_full_resolution_and_precision_range(m):
+    scene = sl.load_scene(spec_with(roughness=m))
+    gb = sl.rasterize(scene, 64, 48)
+    ex = exact(gb, scene)
+    res = (8, 16, 32, 64, 128, 256, 512)
+    errs = {p: [relmse(shade(scene, gb, resolution=r, precision=p), ex, gb.mask) for r in res]
+            for p in ("float32", "fp16", "8bit")}
+    f32 = errs["float32"]
+    for a, b in zip(f32, f32[1:]):
+        assert b <= a * 1.0001 + 1e-12
+    assert f32[-1] < f32[0] / 1e4
+    for i in range(len(res)):                                # fp16 tracks float32 until its rounding floor
+        assert errs["fp16"][i] <= 1.05 * f32[i] + 1e-7
+    assert errs["8bit"][-1] > 10 * errs["fp16"][-1]
+
+
+def test_state_round_trips_through_the_precompute_cache(probe, tmp_path):
+    """8-bit and fp16 texels (uint8, float16 tensors) and the scales survive the on-disk cache."""
+    from shadelab.cache import Cache
+    scene, gb, _ = probe
+    cache = Cache(tmp_path)
+    for p in ("8bit", "fp16"):
+        tech = technique("heidrich_seidel_ct", resolution=16, precision=p)
+        state = tech.precompute(scene)
+        cache.put("precompute", tech.precompute_inputs(scene), state)
+        back = cache.get("precompute", tech.precompute_inputs(scene))
+        assert torch.equal(tech.shade(gb, scene, state), tech.shade(gb, scene, back))

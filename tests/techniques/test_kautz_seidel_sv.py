@@ -1,0 +1,183 @@
+"""kautz_seidel_sv: shift-variant, anisotropic, bumped analytic BRDFs with pow/exp tables converge to the models."""
+
+import copy
+from pathlib import Path
+
+import pytest
+import torch
+
+import shadelab as sl
+from shadelab.reference import render_reference
+from shadelab.scene import read_yaml
+from techniques.common import direct_delta
+from techniques.registry import technique
+
+ROOT = Path(__file__).resolve().parents[2]
+PROBE = ROOT / "configs/scenes/tables_sv_textured.yaml"
+W, H = 64, 48
+
+
+def relmse(x, y, mask, var=None):
+    """mean((x - y)^2/(y^2 + 0.01)) over ``mask``, minus the reference noise when ``var`` is given."""
+    x, y = x[mask].double(), y[mask].double()
+    e = ((x - y) ** 2 / (y * y + 0.01)).mean()
+    if var is not None:
+        e = e - (var[mask].double() / (y * y + 0.01)).mean()
+    return float(e)
+
+
+def exact(gb, scene):
+    return gb.pixels().scatter(direct_delta(gb, scene))
+
+
+def shade(scene, gb, **params):
+    tech = technique("kautz_seidel_sv", **params)
+    assert tech.supports(scene) is None
+    return tech.shade(gb, scene, tech.precompute(scene))
+
+
+def object_mask(gb, k):
+    return gb.instance_id == k
+
+
+@pytest.fixture(scope="module")
+def probe():
+    scene = sl.load_scene(PROBE)
+    gb = sl.rasterize(scene, W, H)
+    return scene, gb, render_reference(scene, gb, spp=64, replicas=8)
+
+
+def test_error_bound_against_the_reference(probe):
+    scene, gb, ref = probe
+    img = shade(scene, gb)                                   # 256-texel tables, float32
+    assert img.shape == (2, H, W, 3) and img.dtype == torch.float32
+    assert (img[~gb.mask] == 0).all()
+    # measured 5.6e-8 (bilinear error of the 2D pow tables across the n_v = 400 lobes); the reference is
+    # exact here (a point light, no shadows: noise ~1e-34). Bound: measured x 2.
+    assert relmse(img, ref.radiance, gb.mask, ref.variance) < 1.2e-7
+    for k in range(3):                                       # each model on its own, a visible object
+        assert object_mask(gb, k).sum() > 100
+        assert relmse(img, ref.radiance, object_mask(gb, k)) < 5e-7
+
+
+def test_converges_to_the_exact_models_with_resolution(probe):
+    scene, gb, _ = probe
+    ex = exact(gb, scene)
+    errs = [relmse(shade(scene, gb, resolution=r), ex, gb.mask) for r in (16, 32, 64, 128, 256)]
+    for a, b in zip(errs, errs[1:]):
+        assert b <= a * 1.0001 + 1e-12                      # doubling never worse
+    assert errs[-1] < errs[0] / 1000                         # measured 4.4e-3 -> 5.6e-8
+
+
+def test_precision_ordering(probe):
+    scene, gb, _ = probe
+    ex = exact(gb, scene)
+    e = {p: relmse(shade(scene, gb, resolution=256, precision=p), ex, gb.mask) for p in ("float32", "fp16", "8bit")}
+    assert e["float32"] <= e["fp16"] * 1.05 + 1e-10
+    assert e["8bit"] > 10 * e["fp16"]
+
+
+def test_shift_variant_and_anisotropic_parameters_are_read_per_pixel(probe):
+    """The checker-textured n_u, n_v, R_d of the torus: the technique follows them (it matches the exact
+    model), and they matter (the same torus with constant or swapped exponents looks different)."""
+    scene, gb, _ = probe
+    torus = object_mask(gb, 0)
+    img = shade(scene, gb)
+    assert relmse(img, exact(gb, scene), torus) < 5e-7
+    for change in ({"nu": 100.0, "nv": 100.0, "rd": [0.3, 0.13, 0.3]},     # homogeneous, isotropic
+                   {"nu": read_yaml(PROBE)["objects"][0]["material"]["nv"],
+                    "nv": read_yaml(PROBE)["objects"][0]["material"]["nu"]}):   # fibres turned by 90 degrees
+        spec = read_yaml(PROBE)
+        spec["objects"][0]["material"].update(change)
+        other = sl.load_scene(spec)
+        assert relmse(img, shade(other, sl.rasterize(other, W, H)), torus) > 1e-3
+
+
+def test_bump_mapping_uses_the_perturbed_normal(probe):
+    """The Ward sphere's normal map: the G-buffer's shading normal differs from the interpolated one,
+    the technique matches the reference (which shades with the bumped normal) there, and differs from
+    the unbumped sphere."""
+    scene, gb, ref = probe
+    ward = object_mask(gb, 1)
+    px = gb.pixels()
+    sel = px.instance == 1
+    tilt = (px.shading_normal[sel] * px.normal[sel]).sum(-1)
+    assert (tilt < 0.995).float().mean() > 0.5                              # the map tilts most pixels
+    img = shade(scene, gb)
+    assert relmse(img, ref.radiance, ward, ref.variance) < 5e-7
+    spec = read_yaml(PROBE)
+    del spec["objects"][1]["material"]["normal_map"]
+    flat = sl.load_scene(spec)
+    gbf = sl.rasterize(flat, W, H)
+    assert relmse(img, shade(flat, gbf), ward) > 1e-3
+
+
+def test_single_and_batched_cameras_agree():
+    spec = read_yaml(PROBE)
+    scene = sl.load_scene(spec)
+    both = shade(scene, sl.rasterize(scene, 32, 24))
+    for b in range(2):
+        one = copy.deepcopy(spec)
+        one["cameras"] = [spec["cameras"][b]]
+        s1 = sl.load_scene(one)
+        assert torch.allclose(shade(s1, sl.rasterize(s1, 32, 24))[0], both[b], rtol=1e-6, atol=1e-7)
+
+
+@pytest.mark.parametrize("expo,alpha,intensity", [(1.0, 1.0, 1e-6), (1e4, 1e-3, 1e6), (300.0, 0.05, 1.0)])
+def test_stress_inputs_stay_finite(expo, alpha, intensity):
+    """Grazing light and view, exponents 1 to 1e4, Ward roughness 1e-3 to 1, intensities 1e-6 to 1e6; the
+    second camera looks down on the Lafortune sphere's pole, where the UV tangent is parallel to the normal."""
+    spec = read_yaml(PROBE)
+    m = spec["objects"]
+    m[0]["material"].update({"nu": expo, "nv": {"type": "checker", "values": [1.0, expo], "tiling": [4, 4]}})
+    m[1]["material"].update({"alpha_x": alpha, "alpha_y": 1.0})
+    m[2]["material"]["lobes"][0]["n"] = expo
+    spec["lights"] = [{"type": "point", "position": [0, 0.01, 3], "intensity": [intensity] * 3},
+                      {"type": "directional", "direction": [1, 0, 0], "irradiance": [intensity] * 3}]
+    spec["cameras"] = [{"position": [0, 0.02, 3], "look_at": [0, 0.0, 0]}, {"position": [0.8, 3.0, 0.4501]}]
+    scene = sl.load_scene(spec)
+    gb = sl.rasterize(scene, 32, 24)
+    for p in ("float32", "fp16", "8bit"):
+        img = shade(scene, gb, resolution=16, precision=p)
+        assert torch.isfinite(img).all() and (img >= 0).all()
+    g64 = sl.rasterize(scene, 32, 24, dtype=torch.float64)
+    a, b = shade(scene, gb, resolution=64), shade(scene, g64, resolution=64)
+    assert b.dtype == torch.float64
+    assert relmse(a, b, gb.mask) < 1e-5
+
+
+def test_float32_and_float64_agree(probe):
+    scene, gb, _ = probe
+    g64 = sl.rasterize(scene, W, H, dtype=torch.float64)
+    assert relmse(shade(scene, gb), shade(scene, g64), gb.mask) < 1e-9
+
+
+def test_unsupported_scenes_say_why():
+    tech = technique("kautz_seidel_sv")
+    spec = read_yaml(PROBE)
+    other = copy.deepcopy(spec)
+    other["objects"][3]["material"] = {"type": "cook_torrance"}
+    assert "cook_torrance" in tech.supports(sl.load_scene(other))
+    env = copy.deepcopy(spec)
+    env["lights"] = [{"type": "environment", "map": {"type": "constant"}}]
+    assert "environment" in tech.supports(sl.load_scene(env))
+
+
+@pytest.mark.parametrize("field,value", [("resolution", 1), ("precision", "float16")])
+def test_bad_parameters_name_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        technique("kautz_seidel_sv", **{field: value})
+
+
+@pytest.mark.slow
+def test_full_resolution_range(probe):
+    scene, gb, _ = probe
+    ex = exact(gb, scene)
+    res = (8, 16, 32, 64, 128, 256, 512, 1024)
+    errs = [relmse(shade(scene, gb, resolution=r), ex, gb.mask) for r in res]
+    for a, b in zip(errs, errs[1:]):
+        assert b <= a * 1.0001 + 1e-12
+    assert errs[-1] < errs[0] / 1e5
+    for p in ("fp16", "8bit"):
+        e = [relmse(shade(scene, gb, resolution=r, precision=p), ex, gb.mask) for r in res]
+        assert e[3] < e[0]                                   # from 8 to 64 texels the interpolation dominates
