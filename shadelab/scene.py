@@ -15,6 +15,7 @@ import copy
 import functools
 import hashlib
 import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -323,8 +324,26 @@ def _build_material(spec: dict, where: str, source: str | None) -> Material:
                     spec=spec)
 
 
+def _file_stamp(geometry: dict) -> tuple:
+    """What identifies the contents of a geometry's file for the in-process memo: (mtime_ns, size)."""
+    path = geometry.get("path")
+    if not path:
+        return ()
+    try:
+        st = os.stat(path)
+    except OSError:
+        return ()                                  # the loader reports the missing file
+    return (st.st_mtime_ns, st.st_size)
+
+
+def _build_mesh(geometry: dict) -> Mesh:
+    """The geometry's mesh, memoised per process by its spec and its file's stamp (a rewritten file is
+    read again)."""
+    return _build_mesh_cached(canonical_json(geometry), _file_stamp(geometry))
+
+
 @functools.lru_cache(maxsize=64)
-def _build_mesh_cached(geometry_json: str) -> Mesh:
+def _build_mesh_cached(geometry_json: str, stamp: tuple = ()) -> Mesh:
     g = json.loads(geometry_json)
     kind = g.pop("type")
     if kind == "file":
@@ -453,7 +472,7 @@ def load_scene(scene: str | Path | Mapping, base_dir: str | Path | None = None,
     for i, o in enumerate(spec["objects"]):
         field_name = f"{where}objects[{i}].geometry"
         try:
-            mesh = _build_mesh_cached(canonical_json(o["geometry"]))
+            mesh = _build_mesh(o["geometry"])
         except ConfigError as exc:
             raise ConfigError(f"{field_name}.path", exc.message, source) from exc
         t = o["transform"]

@@ -168,3 +168,14 @@ def test_minnaert_k_is_not_cook_torrance_k():
     """cook_torrance's eta and k go together; minnaert's k is its own exponent."""
     s = sl.load_scene(_mutate(objects__0__material={"type": "minnaert", "kd": 0.5, "k": 1.4}))
     assert s.objects[0].material.params["k"].item() == 1.4
+
+
+def test_a_mesh_file_rewritten_at_the_same_path_is_read_again(tmp_path):
+    """Meshes are memoised per process; the key must follow the file, not only its name."""
+    _write_obj(tmp_path / "m.obj", TETRA, TETRA_FACES)
+    doc = _mutate(objects__0__geometry={"type": "file", "path": "m.obj"})
+    p = _write(tmp_path, doc)
+    first = sl.load_scene(p).objects[0].mesh.vertices.clone()
+    _write_obj(tmp_path / "m.obj", [(2.5 * x, 2.5 * y, 2.5 * z) for x, y, z in TETRA], TETRA_FACES)
+    second = sl.load_scene(p).objects[0].mesh.vertices
+    assert torch.allclose(second, 2.5 * first)
