@@ -1,0 +1,141 @@
+"""Per-vertex shading helpers shared by ``opengl_gouraud``, ``vertex_analytic`` and
+``vertex_interreflection`` (survey §6.1, §6.2.1, §6.4.3).
+
+Everything here works on the scene's vertices, all objects concatenated in scene order (the order
+``gb.interpolate`` expects, ``[V, C]``), float64 geometry converted to the requested dtype:
+
+- :func:`vertex_surface`: position, vertex normal, tangent frame, uv and object of every vertex;
+- :func:`vertex_direct`: the exact BRDF of each vertex's material (:mod:`shadelab.brdf`, parameters at
+  the vertex's uv) under the point and directional lights, per camera (local viewer: the view vector
+  from each eye to the vertex), with the hemisphere rule applied at the vertex with its vertex
+  normal (a vertex has no geometric normal: the vertex normal stands for both n_s and n_g), and an
+  optional visibility per (light, vertex);
+- :func:`interpolate_per_camera`: Gouraud interpolation of per-camera vertex values ``[B, V, 3]`` with
+  the G-buffer's exact barycentrics, each pixel taking its own camera's values, ``[N, 3]``.
+
+A vertex whose normal faces away from the eye (n . v <= 0) gets 0: the BRDF models are defined on
+the upper hemisphere only and no model other than the scene's is used. This darkens triangles at the
+silhouette, as part of the interpolation error the technique is measured for.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from shadelab import brdf as brdf_module
+from shadelab.lights import incident
+from shadelab.shading import Frame
+from shadelab.surface import SceneArrays, tangent_frame
+
+from .common import delta_lights
+
+__all__ = ["VertexSurface", "vertex_surface", "vertex_groups", "vertex_direct", "interpolate_per_camera",
+           "front_facing_pixels"]
+
+
+@dataclass(frozen=True, eq=False)
+class VertexSurface:
+    """The scene's vertices (all objects, scene order). ``position``, ``normal`` (unit), ``tangent``,
+    ``bitangent`` ``[V, 3]`` world frame; ``uv`` ``[V, 2]``; ``instance`` ``[V]`` int64; ``offsets``
+    ``[objects + 1]`` (object k owns vertices ``offsets[k]:offsets[k+1]``). float64."""
+
+    position: torch.Tensor
+    normal: torch.Tensor
+    tangent: torch.Tensor
+    bitangent: torch.Tensor
+    uv: torch.Tensor
+    instance: torch.Tensor
+    offsets: torch.Tensor
+
+    @property
+    def count(self) -> int:
+        return int(self.position.shape[0])
+
+    def frame(self, dtype: torch.dtype) -> Frame:
+        return Frame(self.tangent.to(dtype), self.bitangent.to(dtype), self.normal.to(dtype))
+
+
+def vertex_surface(scene) -> VertexSurface:
+    """Per-vertex surface quantities of ``scene`` (see :class:`VertexSurface`)."""
+    a = SceneArrays.of(scene)
+    n = a.normals / a.normals.norm(dim=-1, keepdim=True).clamp_min(1e-300)
+    t, b = tangent_frame(n, a.tangents)
+    offs = a.vertex_offsets
+    inst = torch.repeat_interleave(torch.arange(len(scene.objects)), torch.diff(offs))
+    return VertexSurface(a.vertices, n, t, b, a.uvs, inst, offs)
+
+
+def vertex_groups(scene, vs: VertexSurface, dtype: torch.dtype) -> list[tuple[slice, object, dict]]:
+    """(vertex slice, BRDF model, parameters ``{name: [V_k, C]}`` at the vertices' uv) per object."""
+    out = []
+    for k, obj in enumerate(scene.objects):
+        lo, hi = int(vs.offsets[k]), int(vs.offsets[k + 1])
+        mat = obj.material
+        uv = vs.uv[lo:hi] if mat.is_textured else None
+        out.append((slice(lo, hi), brdf_module.get(mat.model), mat.params_at(uv, hi - lo, dtype)))
+    return out
+
+
+def _eval_groups(groups, wi_l: torch.Tensor, wo_l: torch.Tensor) -> torch.Tensor:
+    out = torch.zeros_like(wi_l)
+    for sl, model, params in groups:
+        out[sl] = model.eval(wi_l[sl], wo_l[sl], params)
+    return out
+
+
+def vertex_direct(scene, eyes: torch.Tensor | None, dtype: torch.dtype, visibility=None,
+                  vs: VertexSurface | None = None) -> torch.Tensor:
+    """Direct radiance of the point and directional lights at every vertex, per camera.
+
+    ``eyes`` ``[B, 3]`` world eye positions (local viewer), or None for a view-independent evaluation
+    with wo = the vertex normal (exact for Lambertian materials): then the result has B = 1.
+    ``visibility(light_index, wi [V, 3] float64, dist [V]) -> [V]`` in [0, 1], or None (unshadowed).
+    Returns ``[B, V, 3]`` in ``dtype``.
+    """
+    vs = vs or vertex_surface(scene)
+    frame = vs.frame(dtype)
+    groups = vertex_groups(scene, vs, dtype)
+    pos = vs.position
+    nv = vs.count
+    # per light: local wi, irradiance, the lit-side test (vertex normal only) and visibility
+    lights = []
+    for i, light in enumerate(delta_lights(scene)):
+        wi, irradiance, dist = incident(light, pos)                             # float64
+        ok = (vs.normal * wi).sum(-1) > 0
+        e = torch.where(ok[:, None], irradiance, 0.0)
+        if visibility is not None:
+            e = e * visibility(i, wi, dist)[:, None].to(e.dtype)
+        lights.append((frame.to_local(wi.to(dtype)), e.to(dtype)))
+    if eyes is None:
+        wo_list = [torch.zeros(nv, 3, dtype=dtype).index_fill_(1, torch.tensor([2]), 1.0)]
+    else:
+        wo_list = []
+        for eye in eyes.to(torch.float64):
+            d = eye - pos
+            wo_list.append(frame.to_local((d / d.norm(dim=-1, keepdim=True).clamp_min(1e-300)).to(dtype)))
+    out = torch.zeros(len(wo_list), nv, 3, dtype=dtype)
+    for b, wo_l in enumerate(wo_list):
+        for wi_l, e in lights:
+            out[b] += _eval_groups(groups, wi_l, wo_l) * e
+    return out
+
+
+def interpolate_per_camera(gb, values: torch.Tensor) -> torch.Tensor:
+    """Gouraud: per-camera vertex values ``[B, V, C]`` (or ``[1, V, C]``: the same for every camera)
+    interpolated with the exact barycentrics at the foreground pixels, ``[N, C]`` in values' dtype."""
+    px = gb.pixels()
+    nb, nv, c = values.shape
+    if nb == 1:
+        return gb.interpolate_compact(values[0])
+    stacked = values.permute(1, 0, 2).reshape(nv, nb * c)                       # [V, B*C]
+    all_cams = gb.interpolate_compact(stacked).reshape(-1, nb, c)               # [N, B, C]
+    return all_cams[torch.arange(px.count), px.batch]
+
+
+def front_facing_pixels(gb) -> torch.Tensor:
+    """Bool ``[N]``: the pixel sees the geometric front of its triangle (the back of a one-sided
+    surface reflects nothing, as in the reference)."""
+    px = gb.pixels()
+    return (px.geometric_normal * px.view).sum(-1) > 0

@@ -1,0 +1,57 @@
+"""opengl_gouraud: fixed-function OpenGL lighting, Blinn-Phong per vertex, Gouraud-interpolated
+(survey §6.1, the Blinn-Phong model [7] of Eq. 8 under point lights).
+
+§6.1: "standard OpenGL only evaluates the model at every vertex and uses bilinear interpolation within
+triangles (also called Gouraud shading) ... for more specular objects, this often results in
+undersampled highlights." This technique is that structure with the lab's exact ``blinn_phong`` model
+(DESIGN.md's normalisation, so that its only difference from ``phong_per_pixel`` is where it is
+evaluated):
+
+- per vertex: the vertex's own position, vertex normal and tangent, the material's parameters at the
+  vertex's uv; the view vector from each camera's eye to the vertex (GL_LIGHT_MODEL_LOCAL_VIEWER on),
+  so the vertex colours are computed per camera b; the point and directional lights of Eq. 8,
+  unshadowed (fixed-function OpenGL casts no shadows);
+- the hemisphere rule at the vertex with its vertex normal (n . l > 0; n . v <= 0 gives 0, the BRDF's
+  upper-hemisphere domain);
+- per pixel: the vertex colours interpolated with the G-buffer's exact barycentrics (perspective-
+  correct, as the interpolation of the hit point's barycentrics on the triangle); pixels seeing the
+  back of a triangle are 0 (as in the reference).
+
+The error against the unshadowed reference is interpolation alone; it has no knob: the mesh's
+``subdivisions``, swept in the scene, is its curve. Exact where the shading is affine over every
+triangle, e.g. a Lambertian (ks = 0) plane under a directional light (constant shading).
+"""
+
+from __future__ import annotations
+
+from ._vertex import front_facing_pixels, interpolate_per_camera, vertex_direct
+from .common import delta_lights, has_environment, models_of
+from .registry import Technique, register
+
+
+@register("opengl_gouraud")
+class OpenGLGouraud(Technique):
+    survey = "§6.1 [7]"
+    description = "fixed-function OpenGL: Blinn-Phong per vertex (local viewer), Gouraud-interpolated"
+    capabilities = frozenset({"certain_isotropic", "dynamic_lighting", "dynamic_objects"})
+    reads = frozenset()
+    needs = ("geometric_normal", "view")
+
+    def supports(self, scene) -> str | None:
+        others = models_of(scene) - {"blinn_phong"}
+        if others:
+            return f"needs blinn_phong materials; the scene has {', '.join(sorted(others))}"
+        if has_environment(scene):
+            return "point and directional lights only; the scene has an environment light"
+        if not delta_lights(scene):
+            return "needs a point or directional light"
+        return None
+
+    def shade(self, gbuffer, scene, state):
+        """``gbuffer`` of B cameras -> ``[B, H, W, 3]`` radiance in the G-buffer's dtype (0 on the
+        background): per-vertex colours ``[B, V, 3]`` (world-frame geometry) interpolated per pixel."""
+        px = gbuffer.pixels()
+        colours = vertex_direct(scene, gbuffer.camera_positions(), gbuffer.dtype)      # [B, V, 3]
+        out = interpolate_per_camera(gbuffer, colours)                                  # [N, 3]
+        out = out * front_facing_pixels(gbuffer)[:, None].to(out.dtype)
+        return px.scatter(out)

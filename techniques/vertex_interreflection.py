@@ -1,0 +1,163 @@
+"""vertex_interreflection: one diffuse bounce through precomputed per-vertex visibility
+(survey §6.4.3, Daubert et al. [15], the per-vertex form of Heidrich et al.'s scattering textures [25]).
+
+§6.4.3 (Fig. 10): a fixed set of directions d_i; from every point a ray in each d_i is intersected with
+the geometry once, in a precomputation, and the hit q_i = S_i[p] stored; per frame the direct light is
+computed into L_d, and the light reflected at p is the sum over i of the BRDF times L_d(q_i). "If it is
+unparameterized, the method is only applied per vertex, and the vertex number is used for
+characterizing an intersection (which then have to be quantized to lie on vertices)" [15].
+
+Choices made here:
+
+- the directions: D per vertex, cosine-weighted over the vertex normal's hemisphere (Malley's method
+  applied to a stratified 2D point set: a Fibonacci lattice, u1 = (i + 1/2)/D, phi = 2 pi frac(i g)
+  with g the golden ratio's fraction, rotated about the normal by a seeded random angle per vertex so
+  neighbouring vertices' stratification errors decorrelate). The survey's fixed set on the sphere
+  wastes the half below each point's horizon; cosine weighting makes the Lambertian gather an average;
+- the hits: Embree first hits (:mod:`shadelab.rays`) from the vertex (offset 2e-5 of the scene's extent
+  along its normal, as the reference), quantised to the hit triangle's nearest vertex (its largest
+  barycentric), as [15]; a miss, or a hit on the back of a one-sided triangle, stores -1 (no light);
+- per frame: L_d at every vertex from the point and directional lights with the scene's Lambertian
+  ``kd`` (:mod:`shadelab.brdf`), the hemisphere rule on the vertex normal, and a shadow ray per vertex
+  and light when the scene has shadows; then one bounce,
+  L_1(p) = kd(p)/D * sum_i L_d(q_i) (the Lambertian f = kd/pi times pi/D for cosine-weighted
+  directions), and L = L_d + L_1 per vertex, Gouraud-interpolated with the G-buffer's barycentrics
+  (everything per vertex, as [15] does for unparameterised meshes).
+
+The precompute reads geometry only (albedo and lights enter per frame), so a moving light, or a new
+albedo, reuses it. Knob ``directions`` (the survey: more than 50 for good quality); the error falls
+with D like a stratified estimator's and flattens at the floor of vertex quantisation and
+interpolation. Lambertian materials only: L_d(q) must not depend on the direction it is seen from.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from shadelab.rays import RayScene
+
+from ._vertex import front_facing_pixels, interpolate_per_camera, vertex_direct, vertex_surface
+from .common import delta_lights, has_environment, models_of
+from .registry import Technique, register
+
+_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+
+
+@dataclass(frozen=True)
+class Params:
+    directions: int = 64
+    seed: int = 0
+
+    def validate(self) -> None:
+        if isinstance(self.directions, bool) or not isinstance(self.directions, int) or self.directions < 1:
+            raise ValueError(f"directions must be a positive integer, got {self.directions!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
+
+
+def _rays_of(scene) -> RayScene:
+    """The scene's Embree scene, built once per Scene object."""
+    rs = scene.__dict__.get("_vertex_interreflection_rays")
+    if rs is None:
+        rs = scene.__dict__["_vertex_interreflection_rays"] = RayScene([o.mesh for o in scene.objects])
+    return rs
+
+
+def _eps(scene) -> float:
+    lo, hi = scene.bounds()
+    return 2e-5 * max(float((hi - lo).norm()), 1e-12)
+
+
+def cosine_directions(normal: torch.Tensor, tangent: torch.Tensor, bitangent: torch.Tensor, d: int,
+                      seed: int) -> torch.Tensor:
+    """D cosine-weighted stratified directions per vertex ``[V, D, 3]`` (world, unit) over the hemisphere
+    of ``normal`` ``[V, 3]`` (frame ``tangent``, ``bitangent`` ``[V, 3]``), float64."""
+    i = torch.arange(d, dtype=torch.float64)
+    u1 = (i + 0.5) / d
+    phi0 = 2.0 * math.pi * torch.remainder(i * _GOLDEN, 1.0)
+    g = torch.Generator().manual_seed(int(seed) * 1000003 + 17)
+    rot = 2.0 * math.pi * torch.rand(normal.shape[0], 1, generator=g, dtype=torch.float64)
+    phi = phi0[None, :] + rot                                                      # [V, D]
+    r = torch.sqrt(u1)[None, :]
+    z = torch.sqrt((1.0 - u1).clamp_min(0.0))[None, :]
+    x, y = r * torch.cos(phi), r * torch.sin(phi)
+    w = x[..., None] * tangent[:, None] + y[..., None] * bitangent[:, None] + z[..., None] * normal[:, None]
+    return w / w.norm(dim=-1, keepdim=True)
+
+
+@register("vertex_interreflection")
+class VertexInterreflection(Technique):
+    survey = "§6.4.3 [15]"
+    description = "per-vertex precomputed ray hits (quantised to vertices), direct light plus one diffuse bounce"
+    capabilities = frozenset({"interreflections"})
+    Params = Params
+    knob = "directions"
+    reads = frozenset({"geometry"})
+    needs = ("geometric_normal", "view")
+
+    def supports(self, scene) -> str | None:
+        others = models_of(scene) - {"lambert"}
+        if others:
+            return f"needs lambert materials (the gather takes L_d as view-independent); the scene has {', '.join(sorted(others))}"
+        if has_environment(scene):
+            return "point and directional lights only; the scene has an environment light"
+        if not delta_lights(scene):
+            return "needs a point or directional light"
+        if int(scene.bounces) < 1:
+            return "the scene asks for no interreflections (bounces: 0); this technique adds one bounce"
+        if any(o.material.has_bump for o in scene.objects):
+            return "bump or normal maps are not resolved per vertex"
+        return None
+
+    def precompute(self, scene) -> dict:
+        """Per vertex (all objects, scene order) the quantised first hit of each of D rays:
+        ``hit_vertex`` ``[V, D]`` int64 global vertex index, -1 for no light (miss or back face)."""
+        vs = vertex_surface(scene)
+        d = self.params.directions
+        dirs = cosine_directions(vs.normal, vs.tangent, vs.bitangent, d, self.params.seed)   # [V, D, 3]
+        rays = _rays_of(scene)
+        eps = _eps(scene)
+        origins = (vs.position + eps * vs.normal)[:, None, :].expand(-1, d, -1).reshape(-1, 3)
+        flat = dirs.reshape(-1, 3)
+        hits = rays.intersect(origins, flat)
+        from shadelab.surface import SceneArrays
+        a = SceneArrays.of(scene)
+        face = a.face_offsets[hits.instance.clamp_min(0)] + hits.triangle.clamp_min(0)
+        front = (a.face_normals[face] * flat).sum(-1) < 0
+        corner = hits.barycentric.argmax(-1)
+        vid = a.faces[face, corner]
+        hit_vertex = torch.where(hits.hit & front, vid, torch.full_like(vid, -1)).reshape(-1, d)
+        return {"hit_vertex": hit_vertex, "directions": d}
+
+    def vertex_radiance(self, scene, state, dtype) -> tuple[torch.Tensor, torch.Tensor]:
+        """(L_d, L_1) per vertex ``[V, 3]`` in ``dtype``: direct light and the gathered bounce."""
+        vs = vertex_surface(scene)
+        visibility = None
+        if scene.shadows:
+            rays, eps = _rays_of(scene), _eps(scene)
+            origin = vs.position + eps * vs.normal
+
+            def visibility(i, wi, dist):
+                return (~rays.occluded(origin, wi, dist - 2.0 * eps)).to(torch.float64)
+        l_d = vertex_direct(scene, None, dtype, visibility, vs)[0]                       # [V, 3]
+        kd = torch.cat([o.material.params_at(vs.uv[int(vs.offsets[k]):int(vs.offsets[k + 1])]
+                                             if o.material.is_textured else None,
+                                             int(vs.offsets[k + 1] - vs.offsets[k]), dtype)["kd"]
+                        for k, o in enumerate(scene.objects)])                           # [V, 3]
+        hv = state["hit_vertex"]
+        padded = torch.cat([l_d, torch.zeros(1, 3, dtype=dtype)])                        # index -1 -> 0
+        gathered = padded[torch.where(hv >= 0, hv, l_d.shape[0])].sum(1)                 # [V, 3]
+        l_1 = kd * gathered / float(state["directions"])
+        return l_d, l_1
+
+    def shade(self, gbuffer, scene, state):
+        """``gbuffer`` of B cameras -> ``[B, H, W, 3]`` radiance in the G-buffer's dtype (0 on the
+        background): per-vertex L_d + L_1 ``[V, 3]`` interpolated per pixel (view-independent)."""
+        px = gbuffer.pixels()
+        l_d, l_1 = self.vertex_radiance(scene, state, gbuffer.dtype)
+        out = interpolate_per_camera(gbuffer, (l_d + l_1)[None])
+        out = out * front_facing_pixels(gbuffer)[:, None].to(out.dtype)
+        return px.scatter(out)

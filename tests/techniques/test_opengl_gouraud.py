@@ -1,0 +1,234 @@
+"""opengl_gouraud: exact where shading is affine, converges to per-pixel Blinn-Phong with tessellation,
+bounded against the reference, batched, finite on stress inputs."""
+
+import copy
+
+import pytest
+import torch
+
+import shadelab as sl
+from shadelab.reference import render_reference
+from shadelab.scene import content_hash
+from techniques._vertex import interpolate_per_camera, vertex_direct
+from techniques.registry import technique
+
+SCENE = {"objects": [{"geometry": {"type": "teapot", "subdivisions": 2},
+                      "material": {"type": "blinn_phong", "kd": [0.4, 0.2, 0.1], "ks": [0.5, 0.5, 0.5], "exponent": 60}},
+                     {"geometry": {"type": "plane", "size": 5, "subdivisions": 1}, "transform": {"translate": [0, -0.49, 0]},
+                      "material": {"type": "blinn_phong", "kd": 0.5, "ks": 0.1, "exponent": 5}}],
+         "lights": [{"type": "point", "position": [2, 3, 2], "intensity": [20, 20, 20]},
+                    {"type": "directional", "direction": [0.3, -1, -0.2], "irradiance": [1, 0.8, 0.6]}],
+         "cameras": [{"position": [0, 1.2, 3]}, {"position": [2.5, 0.8, 1.5]}],
+         "shadows": False}
+
+
+def relmse(x, y, mask, var=None):
+    """mean((x - y)^2 / (y^2 + 0.01)) over the foreground, minus the reference's noise."""
+    xf, yf = x[mask].double(), y[mask].double()
+    e = ((xf - yf) ** 2 / (yf ** 2 + 0.01)).mean()
+    if var is not None:
+        e = e - (var[mask].double() / (yf ** 2 + 0.01)).mean()
+    return float(e)
+
+
+def teapot_alone(subdivisions, exponent=60.0, cameras=None):
+    spec = copy.deepcopy(SCENE)
+    spec["objects"] = spec["objects"][:1]
+    spec["objects"][0]["geometry"]["subdivisions"] = subdivisions
+    spec["objects"][0]["material"]["exponent"] = exponent
+    if cameras is not None:
+        spec["cameras"] = cameras
+    return sl.load_scene(spec)
+
+
+def test_lambertian_plane_under_a_directional_light_is_exact():
+    """Analytic case: ks = 0 and a directional light make the shading constant over a flat plane, so
+    interpolating vertex colours is exact; the view (local viewer) does not enter a Lambertian term."""
+    spec = {"objects": [{"geometry": {"type": "plane", "size": 2, "subdivisions": 0},
+                         "material": {"type": "blinn_phong", "kd": [0.6, 0.4, 0.2], "ks": 0.0, "exponent": 30}}],
+            "lights": [{"type": "directional", "direction": [0.4, -1, 0.3], "irradiance": [2, 2, 2]}],
+            "cameras": [{"position": [0.3, 1.5, 1.8], "look_at": [0, 0, 0]}], "shadows": False}
+    scene = sl.load_scene(spec)
+    tech = technique("opengl_gouraud")
+    for dtype, tol in ((torch.float64, 1e-12), (torch.float32, 2e-6)):
+        gb = sl.rasterize(scene, 32, 24, dtype=dtype)
+        img = tech.shade(gb, scene, tech.precompute(scene))
+        assert img.dtype == dtype
+        d = torch.tensor([0.4, -1, 0.3], dtype=torch.float64)
+        cos = float(-d[1] / d.norm())
+        exact = torch.tensor([0.6, 0.4, 0.2], dtype=torch.float64) / torch.pi * 2 * cos
+        fg = gb.mask
+        assert fg.sum() > 300
+        assert ((img[fg].double() - exact).abs() / exact).max() < tol
+        assert (img[~fg] == 0).all()
+
+
+def test_converges_to_per_pixel_blinn_phong_with_tessellation():
+    """The error against phong_per_pixel (exact, noiseless) on the teapot falls at every subdivision
+    level (nested: each level splits the previous one's patches) and by > 20x between 0 and 3."""
+    errs = []
+    for s in range(4):
+        scene = teapot_alone(s)
+        gb = sl.rasterize(scene, 48, 36)
+        g = technique("opengl_gouraud").shade(gb, scene, {})
+        p = technique("phong_per_pixel").shade(gb, scene, {})
+        errs.append(relmse(g, p, gb.mask))
+    # measured at 48x36: [0.19, 0.085, 0.011, 0.00065]
+    assert all(b < a for a, b in zip(errs, errs[1:])), errs
+    assert errs[-1] < errs[0] / 20, errs
+
+
+def test_error_against_the_reference_is_bounded():
+    """Teapot (subdivisions 2) on a plane, point plus directional light, unshadowed: the reference is
+    deterministic (delta lights only), so its noise is 0 and the error is interpolation alone.
+    Measured relMSE 0.0027 at 64x48; the bound 0.005 leaves a 1.8x margin for platform rounding
+    of which triangle a pixel gets at edges."""
+    scene = sl.load_scene(SCENE)
+    gb = sl.rasterize(scene, 64, 48)
+    tech = technique("opengl_gouraud")
+    assert tech.supports(scene) is None
+    img = tech.shade(gb, scene, tech.precompute(scene))
+    ref = render_reference(scene, gb, spp=8)
+    assert img.shape == (2, 48, 64, 3) and img.dtype == torch.float32
+    err = relmse(img, ref.radiance, gb.mask, ref.variance)
+    assert 1e-4 < err < 0.005, err           # not exact (it interpolates a highlight), but bounded
+    assert (img[~gb.mask] == 0).all()
+
+
+def test_single_and_batched_cameras_agree():
+    scene = sl.load_scene(SCENE)
+    tech = technique("opengl_gouraud")
+    both = tech.shade(sl.rasterize(scene, 32, 24), scene, {})
+    for b in range(2):
+        one = copy.deepcopy(SCENE)
+        one["cameras"] = [SCENE["cameras"][b]]
+        s1 = sl.load_scene(one)
+        assert torch.allclose(tech.shade(sl.rasterize(s1, 32, 24), s1, {})[0], both[b], rtol=1e-5, atol=1e-7)
+
+
+def test_local_viewer_per_camera():
+    """The vertex colours are computed per camera (local viewer): each camera's image is close to the
+    per-pixel one, and using camera 0's vertex colours for camera 1 is far worse (the highlight moves)."""
+    scene = teapot_alone(3)
+    gb = sl.rasterize(scene, 48, 36)
+    g = technique("opengl_gouraud").shade(gb, scene, {})
+    p = technique("phong_per_pixel").shade(gb, scene, {})
+    m1 = gb.mask[1:2]
+    right = relmse(g[1:2], p[1:2], m1)
+    eyes = gb.camera_positions()
+    wrong_cols = vertex_direct(scene, torch.stack([eyes[0], eyes[0]]), torch.float32)
+    wrong = gb.pixels().scatter(interpolate_per_camera(gb, wrong_cols))
+    assert right < 0.005                                 # measured 0.00077 (wrong: 0.28)
+    assert relmse(wrong[1:2], p[1:2], m1) > 10 * right
+
+
+def test_unsupported_scenes_say_why():
+    tech = technique("opengl_gouraud")
+    other = copy.deepcopy(SCENE)
+    other["objects"][1]["material"] = {"type": "lambert"}
+    assert "blinn_phong" in tech.supports(sl.load_scene(other))
+    env = copy.deepcopy(SCENE)
+    env["lights"] = [{"type": "environment", "map": {"type": "constant"}}]
+    assert "environment" in tech.supports(sl.load_scene(env))
+
+
+def test_dynamic_lighting_and_objects_need_no_precompute():
+    """reads is empty: a moved light or object keeps the precompute's key, and the image stays as
+    close to the exact per-pixel one as before (the same interpolation error)."""
+    tech = technique("opengl_gouraud")
+    scene = sl.load_scene(SCENE)
+    moved = copy.deepcopy(SCENE)
+    moved["lights"][0]["position"] = [-2, 2.5, 1.5]
+    moved["objects"][0]["transform"] = {"translate": [0.2, 0, -0.1], "rotate_deg": [0, 30, 0]}
+    s2 = sl.load_scene(moved)
+    assert content_hash(tech.precompute_inputs(scene)) == content_hash(tech.precompute_inputs(s2))
+    gb = sl.rasterize(s2, 48, 36)
+    img = tech.shade(gb, s2, tech.precompute(scene))
+    ref = technique("phong_per_pixel").shade(gb, s2, {})
+    assert relmse(img, ref, gb.mask) < 0.008       # measured 0.0037 (2x margin)
+
+
+def test_stress_inputs_stay_finite_and_float32_agrees_with_float64():
+    """Grazing light and view, exponents 1 to 1e4, intensities 1e-6 to 1e6, a tangent parallel to the
+    normal (the plane's tangent frame replaced by Duff's basis where it degenerates)."""
+    for exponent, intensity in ((1.0, 1e-6), (1e4, 1e6), (300.0, 1.0)):
+        spec = copy.deepcopy(SCENE)
+        spec["objects"][0]["material"]["exponent"] = exponent
+        spec["lights"] = [{"type": "point", "position": [0, -0.489, 3], "intensity": [intensity] * 3},
+                          {"type": "directional", "direction": [1, 0, 0], "irradiance": [intensity] * 3}]
+        spec["cameras"] = [{"position": [0, -0.48, 3]}]                   # grazing over the plane
+        scene = sl.load_scene(spec)
+        tech = technique("opengl_gouraud")
+        img = tech.shade(sl.rasterize(scene, 32, 24), scene, {})
+        img64 = tech.shade(sl.rasterize(scene, 32, 24, dtype=torch.float64), scene, {})
+        assert torch.isfinite(img).all() and (img >= 0).all()
+        scale = img64.abs().max().clamp_min(1e-300)
+        assert ((img.double() - img64).abs() / scale).max() < 1e-4
+
+
+@pytest.mark.slow
+def test_full_tessellation_range_for_sharp_highlights():
+    """Subdivisions 0..4 at exponents 20, 100, 500 against phong_per_pixel. Expected shape: from level 1
+    on the error never rises (nested refinements) and it falls by > 50x (exponent 20) or > 5x between
+    the ends. Level 0 may be better than level 1 for a sharp lobe: at exponent 500 the coarsest mesh
+    misses the highlight altogether (error ~0.26), while at level 1 a vertex catches it and smears it
+    over large triangles (measured 0.66, then 0.46, 0.20, 0.005)."""
+    for exponent in (20.0, 100.0, 500.0):
+        errs = []
+        for s in range(5):
+            scene = teapot_alone(s, exponent)
+            gb = sl.rasterize(scene, 96, 72)
+            g = technique("opengl_gouraud").shade(gb, scene, {})
+            p = technique("phong_per_pixel").shade(gb, scene, {})
+            errs.append(relmse(g, p, gb.mask))
+        assert all(b <= a * 1.05 for a, b in zip(errs[1:], errs[2:])), (exponent, errs)
+        assert errs[-1] < errs[0] / (50 if exponent == 20 else 5), (exponent, errs)
+
+
+def test_matches_a_per_pixel_loop_oracle():
+    """Oracle: for 40 foreground pixels, a scalar loop recomputes fixed-function lighting by hand (the
+    three corners' Blinn-Phong, kd/pi + ks c_N (n.h)^N times E n.l with the Giesen c_N, local viewer
+    from the pixel's own camera) and blends it with the pixel's barycentrics."""
+    import math
+    scene = sl.load_scene(SCENE)
+    gb = sl.rasterize(scene, 32, 24, dtype=torch.float64)
+    img = technique("opengl_gouraud").shade(gb, scene, {})
+    px = gb.pixels()
+    a = gb._arrays
+    eyes = gb.camera_positions()
+    g = torch.Generator().manual_seed(3)
+    picks = torch.randperm(px.count, generator=g)[:40].tolist()
+    lights = [(torch.tensor([2.0, 3, 2]), torch.tensor([20.0, 20, 20]), "point"),
+              (-torch.nn.functional.normalize(torch.tensor([0.3, -1, -0.2], dtype=torch.float64), dim=0),
+               torch.tensor([1, 0.8, 0.6], dtype=torch.float64), "directional")]
+    for i in picks:
+        if float((px.geometric_normal[i] * px.view[i]).sum()) <= 0:
+            continue
+        inst = int(px.instance[i])
+        mat = SCENE["objects"][inst]["material"]
+        kd = torch.as_tensor(mat["kd"], dtype=torch.float64).expand(3)
+        ks = torch.as_tensor(mat["ks"], dtype=torch.float64).expand(3)
+        n_exp = float(mat["exponent"])
+        c_n = (n_exp + 2) * (n_exp + 4) / (8 * math.pi * (2 ** (-n_exp / 2) + n_exp))
+        face = int(a.face_offsets[inst] + px.triangle[i])
+        bary = gb.barycentric.reshape(-1, 3)[int(px.index[i])]
+        want = torch.zeros(3, dtype=torch.float64)
+        for corner in range(3):
+            v = int(a.faces[face, corner])
+            x, nrm = a.vertices[v], torch.nn.functional.normalize(a.normals[v], dim=0)
+            wo = torch.nn.functional.normalize(eyes[int(px.batch[i])] - x, dim=0)
+            colour = torch.zeros(3, dtype=torch.float64)
+            for pos_or_dir, power, kind in lights:
+                if kind == "point":
+                    d = pos_or_dir.double() - x
+                    wi, e = d / d.norm(), power.double() / float(d.norm()) ** 2
+                else:
+                    wi, e = pos_or_dir, power
+                ndl, ndv = float(nrm @ wi), float(nrm @ wo)
+                if ndl <= 0 or ndv <= 0:
+                    continue
+                ndh = float(nrm @ torch.nn.functional.normalize(wi + wo, dim=0))
+                colour += (kd / math.pi + ks * c_n * max(ndh, 0.0) ** n_exp) * e * ndl
+            want += float(bary[corner]) * colour
+        got = img.reshape(-1, 3)[int(px.index[i])]
+        assert torch.allclose(got, want, rtol=1e-9, atol=1e-12), (i, got, want)
