@@ -1,0 +1,302 @@
+"""Helpers shared by the bump group (bump_blinn_phong, mcallister_sbrdf): texture grids and the SBRDF fit.
+
+Texture grids follow :class:`shadelab.texture.ImageTexture`: ``[H, W, C]`` with row 0 at v = 1, texel
+centres at ((i + 0.5)/W, (j + 0.5)/H), bilinear lookup with repeat.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+F64 = torch.float64
+
+
+def texel_centres(width: int, height: int) -> torch.Tensor:
+    """UVs ``[H * W, 2]`` float64 of a ``[H, W]`` texture's texel centres, row-major, row 0 at the top."""
+    u = (torch.arange(width, dtype=F64) + 0.5) / width
+    v = 1.0 - (torch.arange(height, dtype=F64) + 0.5) / height
+    vv, uu = torch.meshgrid(v, u, indexing="ij")
+    return torch.stack([uu.reshape(-1), vv.reshape(-1)], dim=-1)
+
+
+# --------------------------------------------------------------------------------- SBRDF fitting
+
+_GOLDEN = math.pi * (3.0 - math.sqrt(5.0))
+#: exponents and lobe axes tried when a lobe is added (the best per texel starts the refinement)
+_INIT_N = (1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0, 3000.0)
+_INIT_C = ((-1.0, -1.0, 1.0), (-1.3, -0.8, 1.0), (-0.8, -1.3, 1.0), (1.0, 1.0, 1.0), (0.0, 0.0, 1.0),
+           (-1.0, -1.0, 0.6))
+_LOGN = (math.log(0.5), math.log(2e4))
+_WEIGHT_EPS = 0.01          # residual weight 1/sqrt(g^2 + eps): the image metric's relMSE, for unit irradiance
+
+
+def _frame_about(a: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Two unit vectors ``[M, 3]`` completing the unit ``a`` ``[M, 3]`` to an orthonormal frame."""
+    helper = torch.where(a[:, 2:3].abs() < 0.9, torch.tensor([0.0, 0.0, 1.0], dtype=a.dtype),
+                         torch.tensor([1.0, 0.0, 0.0], dtype=a.dtype))
+    x = torch.nn.functional.normalize(torch.linalg.cross(helper, a), dim=-1)
+    return x, torch.linalg.cross(a, x)
+
+
+def fit_directions(lights: int = 64) -> tuple[torch.Tensor, torch.Tensor]:
+    """The (wi, wo) pairs ``[K, 3]`` (local frame, float64, both above the horizon) the fit samples.
+
+    Views: the normal and theta_o = 25, 50, 70 degrees at phi_o = 0, 45, 90 degrees (every model here,
+    and Lafortune's, is even under (x, y) -> (-x, -y) and under mirroring each axis, so a quadrant of
+    azimuths sees everything). Lights per view: a Fibonacci hemisphere of ``lights`` directions, plus
+    the view's mirror direction and rings of 6 around it at 1, 3, 6, 12 and 24 degrees, so that sharp
+    lobes are sampled where they live.
+    """
+    views = [(0.0, 0.0)] + [(t, p) for t in (25.0, 50.0, 70.0) for p in (0.0, 45.0, 90.0)]
+    th = torch.tensor([math.radians(t) for t, _ in views], dtype=F64)
+    ph = torch.tensor([math.radians(p) for _, p in views], dtype=F64)
+    wo = torch.stack([th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()], -1)           # [V, 3]
+    i = torch.arange(lights, dtype=F64)
+    z = 1.0 - (i + 0.5) / lights
+    r = (1.0 - z * z).clamp_min(0).sqrt()
+    fib = torch.stack([r * torch.cos(i * _GOLDEN), r * torch.sin(i * _GOLDEN), z], -1)  # [M, 3]
+    mirror = wo * torch.tensor([-1.0, -1.0, 1.0], dtype=F64)
+    x, y = _frame_about(mirror)
+    ring = [mirror]
+    for deg in (1.0, 3.0, 6.0, 12.0, 24.0):
+        a = math.radians(deg)
+        for k in range(6):
+            phi = 2.0 * math.pi * k / 6 + 0.5 * deg
+            ring.append(math.cos(a) * mirror + math.sin(a) * (math.cos(phi) * x + math.sin(phi) * y))
+    ring = torch.stack(ring, 1)                                                           # [V, 31, 3]
+    wis, wos = [], []
+    for v in range(wo.shape[0]):
+        cand = torch.cat([fib, ring[v]])
+        cand = cand[cand[:, 2] > 0.02]
+        wis.append(cand)
+        wos.append(wo[v].expand_as(cand))
+    return torch.cat(wis), torch.cat(wos)
+
+
+def _luminance(g: torch.Tensor) -> torch.Tensor:
+    return 0.2126 * g[..., 0] + 0.7152 * g[..., 1] + 0.0722 * g[..., 2]
+
+
+def _basis(c: torch.Tensor, logn: torch.Tensor, x: torch.Tensor, cos_i: torch.Tensor):
+    """Lobe columns ``[T, L, K]`` = (u/u_max)^n cos(theta_i), u = c . (wo * wi), and u_max ``[T, L]``."""
+    u = torch.einsum("tlj,kj->tlk", c, x)
+    umax = u.amax(-1).clamp_min(1e-300)
+    ratio = (u / umax[..., None]).clamp_min(0.0)
+    val = torch.exp(logn.exp()[..., None] * torch.log(ratio.clamp_min(1e-300)))
+    return torch.where(ratio > 0, val, torch.zeros_like(val)) * cos_i, umax
+
+
+def _solve_colours(A: torch.Tensor, g: torch.Tensor, w2: torch.Tensor, sweeps: int = 4):
+    """Non-negative weighted least squares per texel and channel (a few active-set sweeps).
+
+    A ``[T, M, K]`` columns, g ``[T, K, 3]`` targets, w2 ``[T, K]`` weights -> (x ``[T, M, 3]``, loss ``[T]``
+    = weighted squared residual over the weighted squared target).
+    """
+    T, M, _ = A.shape
+    Aw = A * w2[:, None, :]
+    G = Aw @ A.transpose(1, 2)                                                  # [T, M, M]
+    rhs = Aw @ g                                                                # [T, M, 3]
+    scale = torch.diagonal(G, dim1=1, dim2=2).clamp_min(1e-300)                 # Jacobi scaling
+    s = scale.rsqrt()
+    Gs = G * s[:, :, None] * s[:, None, :] + 1e-10 * torch.eye(M, dtype=A.dtype)
+    rs = rhs * s[:, :, None]
+    free = torch.ones(T, M, 3, dtype=torch.bool)
+    eye = torch.eye(M, dtype=A.dtype)
+    for _ in range(sweeps):
+        xs = []
+        for ch in range(3):
+            f = free[:, :, ch].to(A.dtype)
+            Gc = Gs * f[:, :, None] * f[:, None, :] + eye * (1.0 - f)[:, None, :]
+            xs.append(torch.linalg.solve(Gc, rs[:, :, ch] * f))
+        xsol = torch.stack(xs, -1)
+        neg = xsol < 0
+        if not neg.any():
+            break
+        free = free & ~neg
+    xsol = xsol.clamp_min(0.0) * s[:, :, None]
+    res = torch.einsum("tmk,tmc->tkc", A, xsol) - g
+    loss = (w2[..., None] * res * res).sum((1, 2)) / (w2[..., None] * g * g).sum((1, 2)).clamp_min(1e-300)
+    return xsol, loss
+
+
+def _residual(c, logn, x, cos_i, diffuse, gt, w2, norm):
+    """Weighted residuals ``[T, 3K]`` of the variable-projection fit, the colours ``[T, M, 3]``, loss ``[T]``."""
+    B, umax = _basis(c, logn, x, cos_i)
+    A = torch.cat([diffuse.expand(c.shape[0], 1, -1), B], 1)
+    xs, loss = _solve_colours(A, gt, w2)
+    res = (torch.einsum("tmk,tmc->tkc", A, xs) - gt) * (w2.sqrt() / norm[:, None])[..., None]
+    return res.reshape(c.shape[0], -1), xs, loss, umax
+
+
+def _levenberg_marquardt(theta, L, x, cos_i, diffuse, gt, w2, norm, iters):
+    """Batched Levenberg-Marquardt on theta ``[T, 4L]`` (lobe axes c, then log exponents), forward-difference
+    Jacobians; a step is taken per texel only where it lowers that texel's loss (monotone)."""
+    T, P = theta.shape
+
+    def split(th):
+        return th[:, :3 * L].reshape(-1, L, 3), th[:, 3 * L:].clamp(*_LOGN)
+
+    r, _, loss, _ = _residual(*split(theta), x, cos_i, diffuse, gt, w2, norm)
+    lam = torch.full((T,), 1e-3, dtype=F64)
+    done = torch.zeros(T, dtype=torch.bool)
+    for _ in range(iters):
+        h = 1e-7 * theta.abs().clamp_min(1.0)
+        J = []
+        for p in range(P):
+            tp = theta.clone()
+            tp[:, p] += h[:, p]
+            rp, _, _, _ = _residual(*split(tp), x, cos_i, diffuse, gt, w2, norm)
+            J.append((rp - r) / h[:, p:p + 1])
+        J = torch.stack(J, -1)                                                   # [T, R, P]
+        JtJ = J.transpose(1, 2) @ J
+        g = (J.transpose(1, 2) @ r[..., None])[..., 0]
+        d = torch.diagonal(JtJ, dim1=1, dim2=2).clamp_min(1e-12)
+        step = torch.linalg.solve(JtJ + (lam[:, None] * d + 1e-12)[:, :, None] * torch.eye(P, dtype=F64),
+                                  -g[..., None])[..., 0]
+        cand = theta + step
+        cand[:, 3 * L:] = cand[:, 3 * L:].clamp(*_LOGN)
+        rc, _, lc, _ = _residual(*split(cand), x, cos_i, diffuse, gt, w2, norm)
+        ok = torch.isfinite(lc) & (lc < loss)
+        # converged: an accepted step gained less than 1e-12 of the loss (or the loss is ~0), or no
+        # step is accepted even at the largest damping
+        done = done | (ok & ((loss - lc) <= 1e-12 * loss + 1e-30)) | (~ok & (lam >= 1e9))
+        theta = torch.where(ok[:, None], cand, theta)
+        r = torch.where(ok[:, None], rc, r)
+        loss = torch.where(ok, lc, loss)
+        lam = torch.where(ok, (lam / 3.0).clamp_min(1e-9), (lam * 4.0).clamp_max(1e9))
+        if bool(done.all()):
+            break
+    return theta
+
+
+def fit_lafortune(g: torch.Tensor, wi: torch.Tensor, wo: torch.Tensor, lobes: int, iters: int = 40,
+                  chunk: int = 64) -> list[dict]:
+    """Fit k_d plus 1..``lobes`` Lafortune lobes to the samples ``g`` ``[T, K, 3]`` of f_r cos(theta_i)
+    at the local pairs (wi, wo) ``[K, 3]``, one independent fit per row (texel), in float64.
+
+    Residuals are weighted by 1/sqrt(g^2 + 0.01) (the image's relMSE at unit irradiance, on the target's
+    luminance). The colours (k_d and each rho) enter linearly and are solved exactly at every step by
+    non-negative least squares (variable projection); the lobe axes c and log exponents are refined by
+    batched Levenberg-Marquardt. Each lobe count L starts from the (L - 1)-lobe solution plus the best new
+    lobe of a small grid of axes and exponents; LM only takes steps that lower the loss, and the
+    result is never allowed to be worse than the (L - 1)-lobe fit (the new lobe switched off), so adding
+    a lobe is never worse. Returns, per L, ``{"kd": [T, 3], "rho": [T, L, 3], "c": [T, L, 3], "n": [T, L],
+    "loss": [T]}`` (loss: weighted squared residual over weighted squared target), c scaled so that rho
+    is the lobe's colour as :mod:`shadelab.brdf.lafortune` reads it.
+    """
+    out = [dict(kd=[], rho=[], c=[], n=[], loss=[]) for _ in range(lobes)]
+    x = wo * wi
+    cos_i = wi[:, 2]
+    diffuse = (cos_i / math.pi)[None, None, :]
+    for start in range(0, g.shape[0], chunk):
+        gt = g[start:start + chunk].to(F64)
+        T = gt.shape[0]
+        w2 = 1.0 / (_luminance(gt) ** 2 + _WEIGHT_EPS)
+        norm = (w2[..., None] * gt * gt).sum((1, 2)).clamp_min(1e-300).sqrt()
+        c = torch.zeros(T, 0, 3, dtype=F64)
+        logn = torch.zeros(T, 0, dtype=F64)
+        xs_prev, prev_loss = _solve_colours(diffuse.expand(T, 1, -1), gt, w2)
+        for L in range(1, lobes + 1):
+            best_loss = torch.full((T,), math.inf, dtype=F64)
+            best_c = torch.zeros(T, 3, dtype=F64)
+            best_n = torch.zeros(T, dtype=F64)
+            old = _basis(c, logn, x, cos_i)[0] if L > 1 else torch.zeros(T, 0, x.shape[0], dtype=F64)
+            for cc in _INIT_C:
+                for nn in _INIT_N:
+                    ci = torch.tensor(cc, dtype=F64).expand(T, 1, 3)
+                    li = torch.full((T, 1), math.log(nn), dtype=F64)
+                    _, loss = _solve_colours(torch.cat([diffuse.expand(T, 1, -1), old,
+                                                        _basis(ci, li, x, cos_i)[0]], 1), gt, w2)
+                    better = loss < best_loss
+                    best_loss = torch.where(better, loss, best_loss)
+                    best_c = torch.where(better[:, None], ci[:, 0], best_c)
+                    best_n = torch.where(better, li[:, 0], best_n)
+            c0 = torch.cat([c, best_c[:, None]], 1)
+            n0 = torch.cat([logn, best_n[:, None]], 1)
+            theta = _levenberg_marquardt(torch.cat([c0.reshape(T, -1), n0], 1), L, x, cos_i, diffuse,
+                                         gt, w2, norm, iters)
+            c_new = theta[:, :3 * L].reshape(T, L, 3)
+            n_new = theta[:, 3 * L:].clamp(*_LOGN)
+            _, xs, loss, _ = _residual(c_new, n_new, x, cos_i, diffuse, gt, w2, norm)
+            # never worse than L - 1 lobes with the new one off (guards the solves' rounding)
+            worse = ~(loss <= prev_loss)
+            if L > 1 and worse.any():
+                xs = xs.clone()
+                xs[worse] = torch.cat([xs_prev[worse], torch.zeros(int(worse.sum()), 1, 3, dtype=F64)], 1)
+                c_new, n_new = c_new.clone(), n_new.clone()
+                c_new[worse, :L - 1], n_new[worse, :L - 1] = c[worse], logn[worse]
+                loss = torch.where(worse, prev_loss, loss)
+            c, logn, xs_prev, prev_loss = c_new, n_new, xs, loss
+            umax = _basis(c, logn, x, cos_i)[1]
+            o = out[L - 1]
+            o["kd"].append(xs[:, 0])
+            o["rho"].append(xs[:, 1:])
+            o["c"].append(c / umax[..., None])
+            o["n"].append(logn.exp())
+            o["loss"].append(loss)
+    return [{k: torch.cat(v) for k, v in o.items()} for o in out]
+
+
+# ------------------------------------------------------------------- tangent-space bump baking
+
+def texel_bump_matrices(mesh, resolution: int) -> torch.Tensor:
+    """Per texel of a ``[R, R]`` texture (row-major, row 0 at v = 1), the 2x2 matrix ``[R*R, 2, 2]`` that
+    takes the height gradient (h_u, h_v) to Blinn's offset of the normal in the tangent frame of the
+    triangle covering the texel in UV (t = dP/du orthogonalised against the face normal n, b = n x t):
+    offset = A [h_u (n x P_v) + h_v (P_u x n)] / |P_u x P_v| (:mod:`shadelab.bump`), in (t, b) components.
+
+    Texels no triangle covers (outside the UV map) take the UV-area-weighted mean matrix; where the UV map
+    covers a texel several times, one of its triangles (the largest index) is used.
+    """
+    R = resolution
+    corners = mesh.vertices[mesh.faces].to(F64)                           # [F, 3, 3]
+    cuv = mesh.uvs[mesh.faces].to(F64)                                     # [F, 3, 2]
+    e1, e2 = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
+    d1, d2 = cuv[:, 1] - cuv[:, 0], cuv[:, 2] - cuv[:, 0]
+    det = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]
+    ok = det.abs() > 1e-14
+    inv = torch.where(ok, 1.0 / torch.where(ok, det, torch.ones_like(det)), torch.zeros_like(det))[:, None]
+    pu = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * inv
+    pv = (e2 * d1[:, 0:1] - e1 * d2[:, 0:1]) * inv
+    n = torch.nn.functional.normalize(torch.linalg.cross(e1, e2), dim=-1)
+    cross = torch.linalg.cross(pu, pv)
+    n = torch.where(((cross * n).sum(-1, keepdim=True) < 0), -n, n)       # on the side of P_u x P_v
+    t = pu - (pu * n).sum(-1, keepdim=True) * n
+    t = torch.nn.functional.normalize(t, dim=-1)
+    b = torch.linalg.cross(n, t)
+    area = cross.norm(dim=-1).clamp_min(1e-300)[:, None]
+    ou, ov = torch.linalg.cross(n, pv) / area, torch.linalg.cross(pu, n) / area
+    M = torch.stack([torch.stack([(ou * t).sum(-1), (ov * t).sum(-1)], -1),
+                     torch.stack([(ou * b).sum(-1), (ov * b).sum(-1)], -1)], 1)   # [F, 2, 2]
+    M = torch.where(ok[:, None, None], M, torch.zeros_like(M))
+    w = det.abs()
+    mean = (w[:, None, None] * M).sum(0) / w.sum().clamp_min(1e-300)
+    out = mean.expand(R * R, 2, 2).clone()
+    # texel (i, j) has its centre at x = (i + 0.5)/R, y = 1 - (j + 0.5)/R; UVs wrap, so take them mod 1
+    u, v = cuv[..., 0], cuv[..., 1]
+    i0 = torch.ceil(u.amin(1) * R - 0.5).long()
+    i1 = torch.floor(u.amax(1) * R - 0.5).long()
+    j0 = torch.ceil((1.0 - v.amax(1)) * R - 0.5).long()
+    j1 = torch.floor((1.0 - v.amin(1)) * R - 0.5).long()
+    ni, nj = (i1 - i0 + 1).clamp_min(0), (j1 - j0 + 1).clamp_min(0)
+    ni, nj = torch.where(ok, ni, 0), torch.where(ok, nj, 0)
+    count = ni * nj
+    face = torch.repeat_interleave(torch.arange(len(count)), count)
+    if face.numel() == 0:
+        return out
+    within = torch.arange(face.numel()) - torch.repeat_interleave(count.cumsum(0) - count, count)
+    ii = i0[face] + within % ni[face]
+    jj = j0[face] + within // ni[face]
+    px = torch.stack([(ii.to(F64) + 0.5) / R, 1.0 - (jj.to(F64) + 0.5) / R], -1)
+    rel = px - cuv[face, 0]
+    s = (rel[:, 0] * d2[face, 1] - rel[:, 1] * d2[face, 0]) * inv[face, 0]
+    r = (d1[face, 0] * rel[:, 1] - d1[face, 1] * rel[:, 0]) * inv[face, 0]
+    inside = (s >= -1e-9) & (r >= -1e-9) & (s + r <= 1.0 + 1e-9)
+    texel = (jj % R) * R + (ii % R)
+    owner = torch.full((R * R,), -1, dtype=torch.long)
+    owner.scatter_reduce_(0, texel[inside], face[inside], "amax")
+    hit = owner >= 0
+    out[hit] = M[owner[hit]]
+    return out

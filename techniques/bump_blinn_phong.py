@@ -1,0 +1,169 @@
+"""bump_blinn_phong: Kilgard's per-pixel bump-mapped Blinn-Phong (survey §6.3.1, [41] after Blinn [6]).
+
+§6.3.1: the normal is perturbed per pixel (Blinn 1978) and the Blinn-Phong model (the survey's lighting
+equation with k_d (n.l) and k_s (n.h)^N) is evaluated per pixel with it; "first, the normals are encoded
+in a texture map", then l and h are expressed in the surface's tangent space (Kilgard 2000, [41]).
+
+What is implemented, and the choices made:
+
+- Precompute: a tangent-space normal map of ``resolution`` x ``resolution`` texels over the unit UV
+  square (texel centres ((i + 0.5)/R, (j + 0.5)/R), row 0 at v = 1, the convention of
+  :class:`shadelab.texture.ImageTexture`). From a height map it is Blinn's first-order perturbation
+  exactly as :mod:`shadelab.bump` defines it, n + A [h_u (n x P_v) + h_v (P_u x n)] / |P_u x P_v|,
+  written in the tangent frame (t along dP/du, b = n x t) of the triangle that covers the texel in UV
+  (A the amplitude, h_u and h_v the height map's derivatives as :func:`shadelab.bump.height_gradient`
+  gives them, central differences looked up bilinearly). For a plane of side s this is Kilgard's
+  ``(-A h_u/s, -A h_v/s, 1)`` normalised; Kilgard used one constant "bump scale" for the whole map,
+  which is exact only where the parameterisation does not stretch: measured on a sphere, a constant
+  scale (the UV-area mean |P_u|, |P_v|) plateaus at relMSE 8.8e-5, so the map is baked against the
+  mesh's own P_u, P_v per texel instead (the choice of today's normal-map bakers; texels outside the UV
+  map take the mean). This is why the precompute reads ``geometry`` as well as ``materials``; it never
+  reads lights, so the technique keeps ``dynamic_lighting``. A material with a tangent-space ``normal_map`` is resampled into
+  the map instead.
+- Encoding (``encoding``): ``rgb8`` (default, Kilgard's: normalised, then (n + 1)/2 rounded to 8 bits per
+  channel; note the flat normal (0, 0, 1) has no exact RGB8 code, (128, 128, 255) tilts it by 0.3
+  degrees), or ``float`` (32-bit float texels, the later hardware).
+- Shade: the map looked up bilinearly with repeat (GL_REPEAT: the height map is a tiled texture that
+  repeats, as the material's own textures do), then renormalised (Kilgard's normalisation cube map /
+  per-pixel normalise), and taken to the world frame by the unperturbed tangent frame of the G-buffer:
+  the interpolated vertex normal and the interpolated vertex tangent Gram-Schmidt'ed against it,
+  bitangent = normal x tangent (never the G-buffer's exact ``shading_normal``, which is the reference's).
+  Then the scene's own ``blinn_phong`` (:mod:`shadelab.brdf`) with that normal, under the hemisphere
+  rule of :mod:`shadelab.shading`, for every point and directional light.
+- Self-shadowing (``self_shadow``): ``kilgard`` (default) multiplies each light by Kilgard's
+  s = min(1, 8 max(n.l, 0)), n the unperturbed (interpolated) normal, which darkens light within about
+  7 degrees of the surface's horizon, on top of the hemisphere rule's step (the reference's);
+  ``step`` is the hemisphere rule alone. Neither casts shadows from other geometry (Figure 11 claims
+  none; the reference has them).
+
+Knob ``resolution``: nested doublings of the normal map converge to the exactly bumped reference (up to
+the 8-bit quantisation with ``rgb8``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+
+from shadelab.bump import height_gradient
+from shadelab.lights import incident
+from shadelab.shading import lit_side, shading_frame
+from shadelab.surface import tangent_frame
+from shadelab.texture import ImageTexture
+
+from ._sbrdf import texel_bump_matrices, texel_centres
+from .common import delta_lights, eval_scene_brdf, has_environment, models_of, object_groups
+from .registry import Technique, register
+
+ENCODINGS = ("rgb8", "float")
+SELF_SHADOW = ("kilgard", "step")
+
+
+@dataclasses.dataclass(frozen=True)
+class BumpParams:
+    resolution: int = 256          # normal-map texels per side
+    encoding: str = "rgb8"          # rgb8 (Kilgard) | float
+    self_shadow: str = "kilgard"    # kilgard: s = min(1, 8 max(n.l, 0)) | step: the hemisphere rule alone
+
+    def validate(self) -> None:
+        if not isinstance(self.resolution, int) or isinstance(self.resolution, bool) or not 1 <= self.resolution <= 8192:
+            raise ValueError(f"resolution must be an integer in [1, 8192], got {self.resolution!r}")
+        if self.encoding not in ENCODINGS:
+            raise ValueError(f"encoding must be one of {', '.join(ENCODINGS)}, got {self.encoding!r}")
+        if self.self_shadow not in SELF_SHADOW:
+            raise ValueError(f"self_shadow must be one of {', '.join(SELF_SHADOW)}, got {self.self_shadow!r}")
+
+
+def encode_normals(n: torch.Tensor, encoding: str) -> torch.Tensor:
+    """Unit tangent-space normals ``[..., 3]`` as the texture stores them, decoded back to [-1, 1]."""
+    if encoding == "float":
+        return n.to(torch.float32)
+    code = torch.round((n.clamp(-1.0, 1.0) + 1.0) * 0.5 * 255.0)           # the 8-bit texel
+    return (code / 255.0 * 2.0 - 1.0).to(torch.float32)
+
+
+def normal_map(material, mesh, resolution: int, encoding: str) -> torch.Tensor:
+    """The tangent-space normal map ``[R, R, 3]`` (float32 texels, decoded) of one object's material."""
+    uv = texel_centres(resolution, resolution)                           # [R*R, 2] float64
+    if material.normal_map is not None:
+        n = material.normal_map.sample(uv) * 2.0 - 1.0
+    else:
+        tex, amplitude = material.height_map
+        hu, hv = height_gradient(tex, uv)
+        M = texel_bump_matrices(mesh, resolution)                       # [R*R, 2, 2]
+        off = amplitude * (M @ torch.stack([hu, hv], -1)[..., None])[..., 0]
+        n = torch.cat([off, torch.ones_like(hu)[:, None]], dim=-1)
+    n = torch.nn.functional.normalize(n, dim=-1)
+    return encode_normals(n, encoding).reshape(resolution, resolution, 3)
+
+
+@register("bump_blinn_phong")
+class BumpBlinnPhong(Technique):
+    survey = "§6.3.1 [41]"
+    description = ("Kilgard's bump mapping: per-pixel Blinn-Phong with a tangent-space normal map (RGB8 or "
+                   "float) built from the height map, bilinear lookup and renormalisation, Kilgard's "
+                   "self-shadowing clamp")
+    capabilities = frozenset({"certain_isotropic", "bump_mapping", "dynamic_lighting"})
+    Params = BumpParams
+    knob = "resolution"
+    reads = frozenset({"geometry", "materials"})
+    needs = ("position", "geometric_normal", "normal", "uv", "view")
+
+    def supports(self, scene) -> str | None:
+        others = models_of(scene) - {"blinn_phong"}
+        if others:
+            return f"needs blinn_phong materials; the scene has {', '.join(sorted(others))}"
+        if has_environment(scene):
+            return "point and directional lights only; the scene has an environment light"
+        if not delta_lights(scene):
+            return "needs a point or directional light"
+        for o in scene.objects:
+            if o.material.has_bump and o.mesh.uvs is None:
+                return f"object {o.name!r} has a bump map but no texture coordinates"
+        return None
+
+    def precompute(self, scene) -> dict:
+        """``{"maps": {object index (str): [R, R, 3] float32 decoded tangent-space normals}}``."""
+        p = self.params
+        maps = {str(k): normal_map(o.material, o.mesh, p.resolution, p.encoding)
+                for k, o in enumerate(scene.objects) if o.material.has_bump}
+        return {"maps": maps, "resolution": p.resolution, "encoding": p.encoding}
+
+    def perturbed_normals(self, gbuffer, scene, state) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(bumped normal, unperturbed normal, unperturbed tangent), world ``[N, 3]`` in gb's dtype."""
+        px = gbuffer.pixels()
+        dtype = gbuffer.dtype
+        n = px.normal
+        raw_t = gbuffer.interpolate_compact(torch.cat([o.mesh.tangents for o in scene.objects])).to(dtype)
+        t, b = tangent_frame(n, raw_t)
+        bumped = n.clone()
+        for k, sel in px.objects():
+            m = state["maps"].get(str(k))
+            if m is None:
+                continue
+            c = ImageTexture(m.to(dtype)).sample(px.uv[sel])                     # bilinear, repeat
+            c = torch.nn.functional.normalize(c, dim=-1)                        # per-pixel normalise
+            bumped[sel] = torch.nn.functional.normalize(
+                c[:, 0:1] * t[sel] + c[:, 1:2] * b[sel] + c[:, 2:3] * n[sel], dim=-1)
+        return bumped, n, t
+
+    def shade(self, gbuffer, scene, state):
+        """``[B, H, W, 3]`` radiance in gb's dtype, 0 on the background (no shadows from geometry)."""
+        px = gbuffer.pixels()
+        dtype = gbuffer.dtype
+        bumped, n, t = self.perturbed_normals(gbuffer, scene, state)
+        ng = px.geometric_normal
+        frame = shading_frame(bumped, ng, t, px.view)
+        wo_l = frame.to_local(px.view)
+        groups = object_groups(scene, px, dtype)
+        total = torch.zeros(px.count, 3, dtype=dtype)
+        for light in delta_lights(scene):
+            wi, irradiance, _ = incident(light, px.position)
+            ok = lit_side(frame, ng, wi)
+            f = eval_scene_brdf(groups, frame.to_local(wi), wo_l)
+            term = torch.where(ok[:, None], f * irradiance.to(dtype), 0.0)
+            if self.params.self_shadow == "kilgard":
+                term = term * (8.0 * (n * wi).sum(-1)).clamp(0.0, 1.0)[:, None]
+            total += term
+        return px.scatter(total)

@@ -1,0 +1,185 @@
+"""mcallister_sbrdf: spatial BRDFs as textures of Lafortune lobes (survey §6.3.2, [50] McAllister et al. 2002).
+
+§6.3.2: spatially varying BRDFs are rendered per pixel by evaluating an analytic model whose parameters
+are read from textures; McAllister, Lastra and Heidrich [50] store, per texel, k_d and the parameters of
+several Lafortune lobes (survey Eq. 33-35: rho_i max(c_x v_x l_x + c_y v_y l_y + c_z v_z l_z, 0)^(n_i)),
+fitted per texel, and a fragment program sums the lobes.
+
+What is implemented, and the choices made:
+
+- Precompute (per object): an SBRDF texture of ``resolution`` x ``resolution`` texels over the unit UV
+  square (``resolution`` None: the material's own, i.e. the largest image texture among its parameters
+  times its tiling; 64 texels for procedural textures; one texel for an untextured material). At every
+  texel centre the scene's own material (any model but the delta ``mirror``, parameters from its
+  textures) is sampled as f_r cos(theta_i) at a fixed set of 937 local (wi, wo) pairs
+  (:func:`techniques._sbrdf.fit_directions`: 10 views up to 70 degrees, per view 64 Fibonacci light
+  directions plus rings about the mirror direction), and k_d plus ``lobes`` Lafortune lobes (rho RGB,
+  c = (c_x, c_y, c_z), n) are fitted by weighted non-linear least squares in torch, batched over the
+  texels: colours by non-negative least squares inside (variable projection), axes and exponents by
+  Levenberg-Marquardt, each lobe count initialised from the fit with one lobe fewer, so adding a lobe
+  is never worse. The paper fits measured data; here the data are the scene's own BRDF. Texels with
+  identical parameters are fitted once. If the material already is a Lafortune model with ``lobes``
+  lobes or fewer, the fit reproduces it (to the solver's precision, 1e-20 in loss). Texels are stored
+  as float32 (the paper's float textures).
+- Shade: per pixel, bilinear lookups (repeat, as the material's textures) of the k_d, rho, c and n
+  textures, and the Lafortune lobes of :mod:`shadelab.brdf.lafortune` evaluated in the frame of the
+  hemisphere rule on the G-buffer's shading normal (the bumped one where the material has a height or
+  normal map: Figure 11's bump mapping) and tangent, for every point and directional light. Bilinear
+  filtering blends parameters, not BRDFs, between texels (the paper's, and the survey's caveat on
+  filtering non-linear data). No shadows.
+
+Knob ``lobes`` (1, 2, 3): the fit error per lobe count is in the state (``fit_error``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+
+from shadelab import brdf as brdf_module
+from shadelab.lights import incident
+from shadelab.shading import lit_side
+from shadelab.texture import ImageTexture, Texture
+
+from ._sbrdf import fit_directions, fit_lafortune, texel_centres
+from .common import delta_lights, has_environment, pixel_frame
+from .registry import Technique, register
+
+PROCEDURAL_RESOLUTION = 64
+
+
+@dataclasses.dataclass(frozen=True)
+class SBRDFParams:
+    lobes: int = 2                    # Lafortune lobes per texel (1, 2, 3)
+    resolution: int | None = None     # SBRDF texels per side; None: the material's own
+
+    def validate(self) -> None:
+        if not isinstance(self.lobes, int) or isinstance(self.lobes, bool) or not 1 <= self.lobes <= 3:
+            raise ValueError(f"lobes must be 1, 2 or 3, got {self.lobes!r}")
+        if self.resolution is not None and (not isinstance(self.resolution, int) or isinstance(self.resolution, bool)
+                                            or not 1 <= self.resolution <= 4096):
+            raise ValueError(f"resolution must be None or an integer in [1, 4096], got {self.resolution!r}")
+
+
+def _textures(material) -> list[Texture]:
+    vals = list(material.params.values()) + [v for lobe in material.lobes for v in lobe.values()]
+    return [v for v in vals if isinstance(v, Texture)]
+
+
+def own_resolution(material) -> int:
+    """Texels per side of the SBRDF texture for ``material`` when ``resolution`` is None."""
+    tex = _textures(material)
+    if not tex:
+        return 1
+    best = 0
+    for t in tex:
+        if isinstance(t, ImageTexture):
+            h, w, _ = t.image.shape
+            best = max(best, int(round(w * t.tiling[0])), int(round(h * t.tiling[1])))
+        else:
+            best = max(best, PROCEDURAL_RESOLUTION)
+    return best
+
+
+def sample_material(material, uv: torch.Tensor | None, count: int, wi: torch.Tensor, wo: torch.Tensor):
+    """f_r cos(theta_i) ``[T, K, 3]`` of ``material`` at ``count`` texels (uv ``[T, 2]`` or None) and the
+    local pairs (wi, wo) ``[K, 3]``; texels with equal parameters are evaluated once.
+    Returns (unique targets ``[U, K, 3]``, inverse index ``[T]``)."""
+    params = material.params_at(uv, count, torch.float64)
+    names = sorted(params)
+    flat = torch.cat([params[k].reshape(count, -1) for k in names], 1)
+    uniq, inverse = torch.unique(flat, dim=0, return_inverse=True)
+    U, K = uniq.shape[0], wi.shape[0]
+    widths = [params[k].reshape(count, -1).shape[1] for k in names]
+    parts = torch.split(uniq, widths, dim=1)
+    P = {k: v.reshape(U, *params[k].shape[1:]).repeat_interleave(K, 0) for k, v in zip(names, parts)}
+    model = brdf_module.get(material.model)
+    g = model.eval(wi.repeat(U, 1), wo.repeat(U, 1), P).reshape(U, K, 3)
+    return g, inverse
+
+
+def fit_object(material, resolution: int, lobes: int) -> dict:
+    """The SBRDF textures of one material: ``kd`` ``[R, R, 3]``, ``rho``/``c`` ``[L, R, R, 3]``, ``n``
+    ``[L, R, R, 1]`` (float32), and ``fit_error`` (mean loss over texels, per lobe count 1..L)."""
+    wi, wo = fit_directions()
+    if resolution == 1 or not material.is_textured:
+        uv, count, resolution = None, 1, 1
+    else:
+        uv = texel_centres(resolution, resolution)
+        count = uv.shape[0]
+    g, inverse = sample_material(material, uv, count, wi, wo)
+    fits = fit_lafortune(g, wi, wo, lobes)
+    R = resolution
+    last = fits[-1]
+    grid = lambda t: t[inverse].reshape(R, R, *t.shape[1:]).to(torch.float32)      # noqa: E731
+    return {"kd": grid(last["kd"]),
+            "rho": grid(last["rho"]).permute(2, 0, 1, 3).contiguous(),
+            "c": grid(last["c"]).permute(2, 0, 1, 3).contiguous(),
+            "n": grid(last["n"]).permute(2, 0, 1)[..., None].contiguous(),
+            "fit_error": [float(f["loss"][inverse].mean()) for f in fits],
+            "fit_error_max": [float(f["loss"].max()) for f in fits],
+            "resolution": R}
+
+
+@register("mcallister_sbrdf")
+class McAllisterSBRDF(Technique):
+    survey = "§6.3.2 [50]"
+    description = ("McAllister et al.'s SBRDF: k_d and 1-3 Lafortune lobes fitted per texel to the scene's "
+                   "own spatially varying material, stored as textures, looked up bilinearly per pixel")
+    capabilities = frozenset({"certain_anisotropic", "shift_variant", "bump_mapping"})
+    Params = SBRDFParams
+    knob = "lobes"
+    reads = frozenset({"materials"})
+    needs = ("position", "geometric_normal", "shading_normal", "tangent", "uv", "view")
+
+    def supports(self, scene) -> str | None:
+        for o in scene.objects:
+            if brdf_module.get(o.material.model).is_delta:
+                return f"needs non-delta materials to fit lobes to; object {o.name!r} is {o.material.model}"
+        if has_environment(scene):
+            return "point and directional lights only; the scene has an environment light"
+        if not delta_lights(scene):
+            return "needs a point or directional light"
+        return None
+
+    def precompute(self, scene) -> dict:
+        """``{"objects": {index (str): SBRDF textures (see :func:`fit_object`)}, "fit_error": per object}``."""
+        p = self.params
+        objs = {}
+        for k, o in enumerate(scene.objects):
+            res = p.resolution if p.resolution is not None else own_resolution(o.material)
+            objs[str(k)] = fit_object(o.material, res, p.lobes)
+        return {"objects": objs, "lobes": p.lobes,
+                "fit_error": {scene.objects[int(k)].name: v["fit_error"] for k, v in objs.items()}}
+
+    def lobe_params(self, state_obj: dict, uv: torch.Tensor, dtype: torch.dtype) -> dict:
+        """Lafortune parameters per pixel from bilinear texture lookups: ``kd`` ``[n, 3]``, ``lobes_rho``
+        and ``lobes_c`` ``[n, L, 3]``, ``lobes_n`` ``[n, L, 1]``."""
+        look = lambda img: ImageTexture(img.to(dtype)).sample(uv)                   # noqa: E731
+        L = state_obj["rho"].shape[0]
+        return {"kd": look(state_obj["kd"]),
+                "lobes_rho": torch.stack([look(state_obj["rho"][i]) for i in range(L)], 1),
+                "lobes_c": torch.stack([look(state_obj["c"][i]) for i in range(L)], 1),
+                "lobes_n": torch.stack([look(state_obj["n"][i]) for i in range(L)], 1)}
+
+    def shade(self, gbuffer, scene, state):
+        """``[B, H, W, 3]`` radiance in gb's dtype, 0 on the background (no shadows)."""
+        px = gbuffer.pixels()
+        dtype = gbuffer.dtype
+        frame = pixel_frame(px)
+        wo_l = frame.to_local(px.view)
+        model = brdf_module.get("lafortune")
+        groups = []
+        for k, sel in px.objects():
+            groups.append((sel, self.lobe_params(state["objects"][str(k)], px.uv[sel], dtype)))
+        total = torch.zeros(px.count, 3, dtype=dtype)
+        for light in delta_lights(scene):
+            wi, irradiance, _ = incident(light, px.position)
+            ok = lit_side(frame, px.geometric_normal, wi)
+            wi_l = frame.to_local(wi)
+            f = torch.zeros_like(total)
+            for sel, params in groups:
+                f[sel] = model.eval(wi_l[sel], wo_l[sel], params)
+            total += torch.where(ok[:, None], f * irradiance.to(dtype), 0.0)
+        return px.scatter(total)

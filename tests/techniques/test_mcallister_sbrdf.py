@@ -1,0 +1,187 @@
+"""mcallister_sbrdf (§6.3.2 [50]): per-texel Lafortune fits reproduce Lafortune materials, never get worse
+with more lobes, score against the reference on a shift-variant anisotropic probe, batch, stay finite."""
+
+import copy
+from pathlib import Path
+
+import pytest
+import torch
+
+import shadelab as sl
+from shadelab.reference import render_reference
+from shadelab.scene import read_yaml
+from techniques.registry import technique
+
+SCENES = Path(__file__).resolve().parents[2] / "configs" / "scenes"
+PROBE = SCENES / "sbrdf_sphere.yaml"
+
+LAFORTUNE = {"type": "lafortune", "kd": [0.15, 0.1, 0.08],
+             "lobes": [{"rho": [0.3, 0.3, 0.25], "c": [-1.1, -0.8, 0.95], "n": 18.0},
+                       {"rho": [0.05, 0.08, 0.1], "c": [0.7, 0.7, 0.7], "n": 3.0}]}
+
+
+def probe_dict() -> dict:
+    return copy.deepcopy(read_yaml(PROBE))
+
+
+def load(spec: dict):
+    return sl.load_scene(spec, base_dir=SCENES)
+
+
+def relmse(img, ref, mask):
+    """mean((x - y)^2 / (y^2 + 0.01)) over the foreground, minus the reference's own noise."""
+    x, y = img[mask].double(), ref.radiance[mask].double()
+    w = 1.0 / (y * y + 0.01)
+    return float((((x - y) ** 2) * w).mean() - (ref.variance[mask].double() * w).mean())
+
+
+@pytest.fixture(scope="module")
+def probe():
+    scene = load(probe_dict())
+    gb = sl.rasterize(scene, 48, 36)
+    ref = render_reference(scene, gb, spp=8)          # point and directional lights: deterministic
+    states = {L: technique("mcallister_sbrdf", lobes=L).precompute(scene) for L in (1, 2, 3)}
+    return scene, gb, ref, states
+
+
+def test_a_lafortune_material_is_reproduced_bumps_included():
+    """Analytic case: a two-lobe anisotropic Lafortune material (c_x != c_y) on a bump-mapped plane.
+    Two or three fitted lobes reproduce it (the fit's loss ~1e-20), so the image is the reference's to
+    float32 rounding, with the G-buffer's bumped shading normal; one lobe cannot."""
+    spec = read_yaml(SCENES / "bump_plane.yaml")
+    spec["objects"][0]["material"] = {**copy.deepcopy(LAFORTUNE),
+                                      "height_map": spec["objects"][0]["material"]["height_map"]}
+    scene = load(spec)
+    gb = sl.rasterize(scene, 48, 36)
+    ref = render_reference(scene, gb, spp=8)
+    for lobes in (2, 3):
+        tech = technique("mcallister_sbrdf", lobes=lobes)
+        assert tech.supports(scene) is None
+        state = tech.precompute(scene)
+        err = state["fit_error"]["bumped"]
+        assert err[0] > 1e-4 and max(err[1:]) < 1e-14, err
+        img = tech.shade(gb, scene, state)
+        fg = gb.mask
+        rel = (img[fg] - ref.radiance[fg]).abs() / ref.radiance[fg].abs().clamp_min(1e-3)
+        assert rel.max() < 1e-4                       # float32 texels and kernel against float64
+        assert (img[~fg] == 0).all()
+
+
+def test_fit_error_never_grows_with_lobes_and_the_image_follows(probe):
+    """Nested in the fit (each lobe count starts from the previous): the fit error never increases
+    (measured 0.086, 0.051, 0.046). The image error is not nested (the fit weighs its direction set,
+    the image its pixels): expected shape, tested: 2 and 3 lobes beat 1 by 20 % or more, and 3 stays
+    within 10 % of 2 (measured 3.2e-2, 2.3e-2, 2.3e-2 at 64x48)."""
+    scene, gb, ref, states = probe
+    fit = [states[L]["fit_error"]["ball"][-1] for L in (1, 2, 3)]
+    assert fit[0] >= fit[1] >= fit[2] and fit[2] < 0.8 * fit[0], fit
+    tech = {L: technique("mcallister_sbrdf", lobes=L) for L in (1, 2, 3)}
+    err = [relmse(tech[L].shade(gb, scene, states[L]), ref, gb.mask) for L in (1, 2, 3)]
+    assert err[1] < 0.8 * err[0] and err[2] < 0.8 * err[0] and err[2] < 1.1 * err[1], err
+
+
+def test_error_against_the_reference_on_the_shift_variant_anisotropic_probe(probe):
+    """Ward (alpha_x 0.15 or 0.45 against alpha_y 0.15, checkered with the colour) fitted by 2 Lafortune
+    lobes: measured relMSE 2.3e-2 (48x36), of which the checker edges, where bilinear filtering blends
+    the two squares' lobe parameters, are a part. Bound 3.5e-2 (1.5x)."""
+    scene, gb, ref, states = probe
+    img = technique("mcallister_sbrdf", lobes=2).shade(gb, scene, states[2])
+    assert relmse(img, ref, gb.mask) < 3.5e-2
+    # shift-variant: the SBRDF texture holds both checker colours (k_d per texel)
+    kd = states[2]["objects"]["0"]["kd"].reshape(-1, 3)
+    assert kd[:, 0].max() > 0.3 and kd[:, 2].max() > 0.3 and (kd[:, 0] - kd[:, 2]).abs().min() > 0.2
+
+
+def test_anisotropy_is_fitted_on_the_tangent_axes():
+    """certain_anisotropic: on an anisotropic Ward, the fitted lobe has |c_x| != |c_y|, and swapping
+    alpha_x and alpha_y swaps them (to 3e-3: the Fibonacci light directions of the fit are not exactly
+    symmetric under x <-> y). A 2 % difference in c is a factor (1.02)^n ~ 1.8 at the fitted n ~ 30.
+    """
+    def fit(ax, ay):
+        spec = probe_dict()
+        spec["objects"][0]["material"] = {"type": "ward", "kd": 0.1, "ks": 0.4, "alpha_x": ax, "alpha_y": ay}
+        st = technique("mcallister_sbrdf", lobes=1).precompute(load(spec))
+        return st["objects"]["0"]["c"].reshape(-1)
+    a, b = fit(0.1, 0.4), fit(0.4, 0.1)
+    assert abs(abs(float(a[0])) - abs(float(a[1]))) > 0.01 * abs(float(a[0]))   # measured 2.0 %
+    assert torch.allclose(a[[1, 0, 2]].abs(), b.abs(), rtol=3e-3)
+
+
+def test_single_and_batched_cameras_agree(probe):
+    scene, gb, _, states = probe
+    tech = technique("mcallister_sbrdf", lobes=2)
+    both = tech.shade(gb, scene, states[2])
+    for k in range(2):
+        one = probe_dict()
+        one["cameras"] = [one["cameras"][k]]
+        s1 = load(one)
+        img = tech.shade(sl.rasterize(s1, 48, 36), s1, states[2])     # reads materials only: same state
+        assert torch.allclose(img[0], both[k], rtol=1e-5, atol=1e-7)
+
+
+def test_stress_inputs_stay_finite_and_float32_agrees_with_float64():
+    """Exponents 1 to 1e4, roughness 1e-3 to 1, intensities 1e-6 to 1e6, grazing light and view, a
+    sphere whose tangent turns parallel to the normal at its poles."""
+    mats = [{"type": "blinn_phong", "exponent": 1e4}, {"type": "blinn_phong", "exponent": 1.0},
+            {"type": "cook_torrance", "roughness": 1e-3}, {"type": "cook_torrance", "roughness": 1.0},
+            {"type": "ashikhmin_shirley", "nu": 1.0, "nv": 1e4}]
+    spec = {"objects": [{"name": f"m{i}", "geometry": {"type": "sphere", "radius": 0.4, "subdivisions": 2},
+                         "transform": {"translate": [1.0 * i - 2.0, 0, 0]}, "material": m}
+                        for i, m in enumerate(mats)],
+            "cameras": [{"position": [0, 0.5, 5]}, {"position": [0, 5, 0.01], "up": [0, 0, -1]}]}
+    for intensity in (1e-6, 1e6):
+        spec["lights"] = [{"type": "point", "position": [0, 0.0, 0.41], "intensity": [intensity] * 3},
+                          {"type": "directional", "direction": [0, -1e-4, -1], "irradiance": [intensity] * 3}]
+        scene = load(spec)
+        tech = technique("mcallister_sbrdf", lobes=1)
+        state = tech.precompute(scene)
+        for errs in state["fit_error"].values():
+            assert all(0 <= e < float("inf") for e in errs)
+        img32 = tech.shade(sl.rasterize(scene, 40, 20), scene, state)
+        img64 = tech.shade(sl.rasterize(scene, 40, 20, dtype=torch.float64), scene, state)
+        assert img32.dtype == torch.float32 and img64.dtype == torch.float64
+        assert torch.isfinite(img32).all() and (img32 >= 0).all() and torch.isfinite(img64).all()
+        scale = img64.abs().max()
+        assert scale > 0
+        assert ((img32.double() - img64).abs() <= 2e-3 * scale + 1e-3 * img64.abs()).all()
+
+
+def test_unsupported_scenes_say_why():
+    tech = technique("mcallister_sbrdf")
+    spec = probe_dict()
+    spec["objects"][0]["material"] = {"type": "mirror"}
+    assert "mirror" in tech.supports(load(spec))
+    env = probe_dict()
+    env["lights"] = [{"type": "environment", "map": {"type": "constant"}}]
+    assert "environment" in tech.supports(load(env))
+    dark = probe_dict()
+    dark["lights"] = []
+    assert "light" in tech.supports(load(dark))
+
+
+def test_bad_parameters_name_the_field():
+    for bad, field in (({"lobes": 0}, "lobes"), ({"lobes": 4}, "lobes"), ({"resolution": 0}, "resolution")):
+        with pytest.raises(ValueError, match=field):
+            technique("mcallister_sbrdf", **bad)
+
+
+@pytest.mark.slow
+def test_resolution_and_lobes_on_several_models():
+    """Resolution: the SBRDF texture's blending at checker edges shrinks as it grows (expected shape:
+    non-increasing from 16 to 128 texels per side, within 2 %). Lobes on Ward, Cook-Torrance, Blinn-Phong
+    and Ashikhmin-Shirley: fit errors never grow."""
+    scene = load(probe_dict())
+    gb = sl.rasterize(scene, 64, 48)
+    ref = render_reference(scene, gb, spp=8)
+    errs = []
+    for r in (16, 32, 64, 128):
+        tech = technique("mcallister_sbrdf", lobes=2, resolution=r)
+        errs.append(relmse(tech.shade(gb, scene, tech.precompute(scene)), ref, gb.mask))
+    assert all(b <= 1.02 * a for a, b in zip(errs, errs[1:])), errs
+    for mat in ({"type": "cook_torrance", "roughness": 0.3, "f0": [0.9, 0.6, 0.3]},
+                {"type": "blinn_phong", "exponent": 80}, {"type": "ashikhmin_shirley", "nu": 20, "nv": 400}):
+        spec = probe_dict()
+        spec["objects"][0]["material"] = mat
+        st = technique("mcallister_sbrdf", lobes=3).precompute(load(spec))
+        e = st["fit_error"]["ball"]
+        assert e[0] >= e[1] >= e[2], (mat, e)
