@@ -33,7 +33,7 @@ from .schema import (OPTIONAL, REQUIRED, AnyOf, Boolean, Color, Ctx, FilePath, I
                      Number, Record, Spec, String, Tagged, Vector)
 from .texture import Texture, make_texture
 
-__all__ = ["load_scene", "Scene", "SceneObject", "Material", "SCENE_SCHEMA", "canonical_json",
+__all__ = ["load_scene", "build_mesh", "Scene", "SceneObject", "Material", "SCENE_SCHEMA", "canonical_json",
            "content_hash", "read_yaml"]
 
 
@@ -336,8 +336,8 @@ def _file_stamp(geometry: dict) -> tuple:
     return (st.st_mtime_ns, st.st_size)
 
 
-def _build_mesh(geometry: dict) -> Mesh:
-    """The geometry's mesh, memoised per process by its spec and its file's stamp (a rewritten file is
+def build_mesh(geometry: dict) -> Mesh:
+    """The object-space mesh of a (validated) geometry spec, memoised per process by its spec and its file's stamp (a rewritten file is
     read again)."""
     return _build_mesh_cached(canonical_json(geometry), _file_stamp(geometry))
 
@@ -472,7 +472,7 @@ def load_scene(scene: str | Path | Mapping, base_dir: str | Path | None = None,
     for i, o in enumerate(spec["objects"]):
         field_name = f"{where}objects[{i}].geometry"
         try:
-            mesh = _build_mesh(o["geometry"])
+            mesh = build_mesh(o["geometry"])
         except ConfigError as exc:
             raise ConfigError(f"{field_name}.path", exc.message, source) from exc
         t = o["transform"]

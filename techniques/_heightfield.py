@@ -1,0 +1,313 @@
+"""Shared pieces of the height-field techniques (survey §6.4.2-6.4.3): horizon_map, horizon_ellipse,
+heightfield_interreflection.
+
+The height field
+----------------
+A technique of this group serves two kinds of objects:
+
+1. a ``heightfield`` geometry object (shadelab/shapes.py): local point
+   (x, y, z) = (size (u - 1/2), amplitude h(u, v), size (1/2 - v)), world = M (x, y, z, 1) with M the
+   object's transform. Its height texture is the mesh itself: the heights of its (n+1) x (n+1) vertex
+   grid, n = 4 * 2^subdivisions, interpolated on the mesh's own triangles (cell diagonal from (i, j)
+   to (i+1, j+1), shapes.parametric_mesh), so the height field the techniques march is exactly the
+   geometry Embree traces for the reference;
+2. a ``plane`` whose material has a ``height_map`` (bump mapping, the survey's case; shadelab/bump.py):
+   the surface the bump map stands for is P(u, v) + A h(u, v) n (A the map's amplitude, n the plane's
+   unit world normal); its height texture samples the map (bilinear, repeating, as bump.py reads it)
+   on an (n+1) x (n+1) grid with n the map's larger side, and the plane's own (flat) mesh serves the
+   surface points.
+
+Both are held as :class:`HeightField`: heights ``[n+1, n+1]`` (row j = v index, column i = u index) in
+local height units, the side ``size``, and the affine map local -> world ``L`` (3 x 3, columns the world
+images of local x, y (height) and z) with ``origin``. Visibility questions are asked in local
+coordinates (a straight ray stays straight under an affine map, so the answer is the world's).
+
+Texture space ("uv-height"): a texel grid of ``R x R`` texels over [0, 1]^2, texel (i, j) centred at
+((i + 1/2)/R, (j + 1/2)/R), stored ``[R, R, ...]`` with row j; lookups are bilinear with clamp to edge
+(:func:`bilinear`), the filtering the hardware had.
+
+Azimuths are measured in the (u, v) plane (0 along +u, pi/2 along +v); elevations above the base plane
+(local y = 0), in the local metric: tan(elevation) = dy / sqrt(dx^2 + dz^2).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from shadelab.lights import EnvironmentLight, scene_lights
+
+F64 = torch.float64
+
+__all__ = ["HeightField", "height_fields", "support_reason", "bilinear", "texel_uv", "march_horizons",
+           "light_local", "horizon_visibility", "quantize", "halton", "bilinear_channel", "grid_height", "texel_surface",
+           "PRECISIONS", "check_precision", "check_int"]
+
+PRECISIONS = ("8bit", "fp16", "fp32")
+
+
+def check_precision(name: str, value: str) -> None:
+    if value not in PRECISIONS:
+        raise ValueError(f"{name} must be one of {', '.join(PRECISIONS)}, got {value!r}")
+
+
+def check_int(name: str, value, lo: int, hi: int) -> None:
+    if not isinstance(value, int) or isinstance(value, bool) or not lo <= value <= hi:
+        raise ValueError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
+
+
+# ------------------------------------------------------------------------------- the height field
+
+@dataclass(frozen=True, eq=False)
+class HeightField:
+    """One object's height field (see the module docstring); all tensors float64."""
+
+    obj: int                   # the scene object's index
+    kind: str                  # "geometry" (displaced mesh) or "bump" (plane with a height map)
+    heights: torch.Tensor      # [n+1, n+1] local height units, row j = v index, column i = u index
+    size: float                # local side of the square
+    L: torch.Tensor            # [3, 3] local -> world linear part (columns: local x, y, z)
+    origin: torch.Tensor       # [3] world image of the local origin
+    mesh_n: int                # cells per side of the object's mesh grid (for surface points)
+
+    @property
+    def n(self) -> int:
+        return int(self.heights.shape[0]) - 1
+
+    @property
+    def h_range(self) -> tuple[float, float]:
+        return float(self.heights.min()), float(self.heights.max())
+
+    def height(self, uv: torch.Tensor) -> torch.Tensor:
+        """Height ``[M]`` at ``uv`` ``[M, 2]`` (clamped to [0, 1]^2), on the grid's triangles."""
+        return grid_height(self.heights, uv)
+
+
+def grid_height(heights: torch.Tensor, uv: torch.Tensor) -> torch.Tensor:
+    """Piecewise-linear height on shapes.parametric_mesh's triangulation of the (n+1)^2 grid.
+
+    Cell (i, j) has corners a = (i, j), b = (i+1, j), c = (i+1, j+1), d = (i, j+1) and the triangles
+    (a, b, c) where fu >= fv and (a, c, d) where fv > fu. ``uv`` ``[..., 2]`` -> ``[...]``.
+    """
+    n = heights.shape[0] - 1
+    x = uv[..., 0].clamp(0.0, 1.0) * n
+    y = uv[..., 1].clamp(0.0, 1.0) * n
+    i = torch.floor(x).clamp(0, n - 1)
+    j = torch.floor(y).clamp(0, n - 1)
+    fu, fv = x - i, y - j
+    i, j = i.long(), j.long()
+    flat = heights.reshape(-1).to(uv.dtype)
+    w = n + 1
+    ha = flat[j * w + i]
+    hb = flat[j * w + i + 1]
+    hc = flat[(j + 1) * w + i + 1]
+    hd = flat[(j + 1) * w + i]
+    lower = ha + fu * (hb - ha) + fv * (hc - hb)
+    upper = ha + fv * (hd - ha) + fu * (hc - hd)
+    return torch.where(fu >= fv, lower, upper)
+
+
+def _geometry_local_mesh(spec: dict):
+    from shadelab.scene import build_mesh
+    return build_mesh(spec)
+
+
+def height_fields(scene) -> list[HeightField]:
+    """Every height field of the scene (heightfield geometry, or a plane with a height map)."""
+    out = []
+    for k, o in enumerate(scene.objects):
+        g = o.spec["geometry"]
+        m = o.transform.to(F64)
+        lin, t = m[:3, :3], m[:3, 3]
+        if g["type"] == "heightfield":
+            local = _geometry_local_mesh(g)
+            n = 4 * 2 ** int(g["subdivisions"])
+            heights = local.vertices[:, 1].reshape(n + 1, n + 1).to(F64)
+            out.append(HeightField(k, "geometry", heights, float(g["size"]), lin.clone(), t.clone(), n))
+        elif g["type"] == "plane" and o.material.height_map is not None:
+            tex, amplitude = o.material.height_map
+            image = getattr(tex, "image", None)
+            res = max(int(image.shape[0]), int(image.shape[1])) if image is not None else 256
+            u = torch.linspace(0.0, 1.0, res + 1, dtype=F64)
+            vv, uu = torch.meshgrid(u, u, indexing="ij")
+            heights = amplitude * tex.sample(torch.stack([uu.reshape(-1), vv.reshape(-1)], -1))[:, 0]
+            normal = torch.linalg.solve(lin.T, torch.tensor([0.0, 1.0, 0.0], dtype=F64))
+            normal = normal / normal.norm()
+            L = torch.stack([lin[:, 0], normal, lin[:, 2]], dim=1)
+            n = 4 * 2 ** int(g["subdivisions"])
+            out.append(HeightField(k, "bump", heights.reshape(res + 1, res + 1).to(F64), float(g["size"]),
+                                   L, t.clone(), n))
+    return out
+
+
+def support_reason(scene, need_lights: bool = True) -> str | None:
+    """None if the group can serve ``scene``, else why not."""
+    hfs = height_fields(scene)
+    if not hfs:
+        bumps = [o.spec["geometry"]["type"] for o in scene.objects if o.material.height_map is not None]
+        if bumps:
+            return (f"height maps are served on plane geometry only; the scene's height-mapped objects are "
+                    f"{', '.join(sorted(set(bumps)))}")
+        return "needs a heightfield object or a plane with a height_map material"
+    if any(isinstance(light, EnvironmentLight) for light in scene_lights(scene)):
+        return "point and directional lights only; the scene has an environment light"
+    if need_lights and not scene.lights:
+        return "needs a point or directional light"
+    return None
+
+
+# ---------------------------------------------------------------------------------- texture space
+
+def texel_uv(res: int) -> torch.Tensor:
+    """Texel centres ``[R, R, 2]`` (row j = v index), float64."""
+    c = (torch.arange(res, dtype=F64) + 0.5) / res
+    vv, uu = torch.meshgrid(c, c, indexing="ij")
+    return torch.stack([uu, vv], -1)
+
+
+def _bilinear_setup(res: int, uv: torch.Tensor):
+    x = uv[:, 0] * res - 0.5
+    y = uv[:, 1] * res - 0.5
+    x0, y0 = torch.floor(x), torch.floor(y)
+    fx, fy = x - x0, y - y0
+    x0, y0 = x0.long(), y0.long()
+    x1, y1 = (x0 + 1).clamp(0, res - 1), (y0 + 1).clamp(0, res - 1)
+    x0, y0 = x0.clamp(0, res - 1), y0.clamp(0, res - 1)
+    return x0, x1, y0, y1, fx, fy
+
+
+def bilinear(table: torch.Tensor, uv: torch.Tensor) -> torch.Tensor:
+    """Bilinear lookup, clamp to edge, of ``table`` ``[R, R, C...]`` at ``uv`` ``[M, 2]`` -> ``[M, C...]``."""
+    res = table.shape[0]
+    x0, x1, y0, y1, fx, fy = _bilinear_setup(res, uv)
+    extra = (1,) * (table.dim() - 2)
+    fx, fy = fx.reshape(-1, *extra).to(table.dtype), fy.reshape(-1, *extra).to(table.dtype)
+    return ((1 - fy) * ((1 - fx) * table[y0, x0] + fx * table[y0, x1])
+            + fy * ((1 - fx) * table[y1, x0] + fx * table[y1, x1]))
+
+
+def bilinear_channel(table: torch.Tensor, uv: torch.Tensor, channel: torch.Tensor) -> torch.Tensor:
+    """Bilinear lookup of one channel per point: ``table`` ``[R, R, K]``, ``channel`` ``[M]`` -> ``[M]``."""
+    res = table.shape[0]
+    x0, x1, y0, y1, fx, fy = _bilinear_setup(res, uv)
+    fx, fy = fx.to(table.dtype), fy.to(table.dtype)
+    return ((1 - fy) * ((1 - fx) * table[y0, x0, channel] + fx * table[y0, x1, channel])
+            + fy * ((1 - fx) * table[y1, x0, channel] + fx * table[y1, x1, channel]))
+
+
+def quantize(values: torch.Tensor, precision: str, lo: float | torch.Tensor, hi: float | torch.Tensor) -> torch.Tensor:
+    """Store ``values`` at ``precision`` (``8bit``: unorm over [lo, hi], rounded; ``fp16``; ``fp32``)
+    and read them back as float64 (what a lookup of the stored texture returns)."""
+    if precision == "fp32":
+        return values.to(torch.float32).to(F64)
+    if precision == "fp16":
+        return values.to(torch.float16).to(F64)
+    span = (hi - lo) if not torch.is_tensor(hi) else (hi - lo).clamp_min(1e-300)
+    code = torch.round(((values - lo) / span).clamp(0.0, 1.0) * 255.0)
+    return lo + code / 255.0 * span
+
+
+# ----------------------------------------------------------------------------------- horizons
+
+def march_horizons(hf: HeightField, uv: torch.Tensor, azimuths: torch.Tensor,
+                   step_cells: float = 0.5, block: int = 16) -> torch.Tensor:
+    """Horizon elevation (radians) ``[M, K]`` at points ``uv`` ``[M, 2]`` for azimuths ``[K]``.
+
+    The elevation above the base plane of the highest point of the height field seen from the surface
+    point along each azimuth: max over t of atan((h(p + t a) - h(p)) / (t size)), sampled every
+    ``step_cells`` grid cells to the edge of the square (-pi/2 where no sample lies inside). A point
+    stops marching once no height of the field could raise its horizon further
+    ((h_max - h(p)) / (t size) below its current slope) or it has left the square: the result is the
+    same as marching every sample, only faster.
+    """
+    n = hf.n
+    dt = step_cells / n
+    steps = int(math.ceil(math.sqrt(2.0) / dt))
+    t_all = torch.cat([torch.tensor([0.25 * dt], dtype=F64), torch.arange(1, steps + 1, dtype=F64) * dt])
+    h0_all = hf.height(uv)                                                 # [M]
+    hmax = float(hf.heights.max())
+    out = torch.empty(uv.shape[0], azimuths.numel(), dtype=F64)
+    for k, phi in enumerate(azimuths.tolist()):
+        a = torch.tensor([math.cos(phi), math.sin(phi)], dtype=F64)
+        best = torch.full((uv.shape[0],), -float("inf"), dtype=F64)
+        active = torch.arange(uv.shape[0])
+        for s0 in range(0, t_all.numel(), block):
+            if active.numel() == 0:
+                break
+            t = t_all[s0:s0 + block]
+            p, h0 = uv[active], h0_all[active]
+            q = p[:, None, :] + t[None, :, None] * a                       # [A, S, 2]
+            inside = ((q >= 0.0) & (q <= 1.0)).all(-1)
+            slope = (hf.height(q.reshape(-1, 2)).reshape(q.shape[:2]) - h0[:, None]) / (t[None, :] * hf.size)
+            slope = torch.where(inside, slope, torch.full_like(slope, -float("inf")))
+            cur = torch.maximum(best[active], slope.max(dim=1).values)
+            best[active] = cur
+            t_next = float(t[-1]) + dt
+            left = ~inside[:, -1]
+            done = left | ((hmax - h0) / (t_next * hf.size) <= cur)
+            active = active[~done]
+        out[:, k] = torch.atan(best)                                       # atan(-inf) = -pi/2
+    return out
+
+
+def light_local(hf: HeightField, wi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(azimuth ``[N]`` in [0, 2 pi), sin(elevation) ``[N]``) of world directions ``wi`` ``[N, 3]`` in
+    the height field's uv-height frame (float64)."""
+    d = torch.linalg.solve(hf.L, wi.to(F64).T).T                         # local (x, y, z)
+    du, dv = d[:, 0], -d[:, 2]
+    horiz = torch.sqrt(du * du + dv * dv)
+    phi = torch.remainder(torch.atan2(dv, du), 2.0 * math.pi)
+    s = d[:, 1] / torch.sqrt(horiz * horiz + d[:, 1] ** 2).clamp_min(1e-300)
+    return phi, s
+
+
+def horizon_visibility(table: torch.Tensor, uv: torch.Tensor, phi: torch.Tensor,
+                       sin_light: torch.Tensor) -> torch.Tensor:
+    """Sloan & Cohen's test: the stored sin(horizon) ``table`` ``[R, R, K]`` (azimuth k at 2 pi k / K),
+    linearly interpolated between the two nearest stored azimuths (their hat basis functions) and
+    bilinearly over texels, against sin(light elevation): 1 where the light is above, else 0. ``[N]``."""
+    k = table.shape[-1]
+    x = phi * (k / (2.0 * math.pi))
+    k0 = torch.floor(x)
+    w = (x - k0).to(table.dtype)
+    k0 = k0.long() % k
+    k1 = (k0 + 1) % k
+    horizon = (1 - w) * bilinear_channel(table, uv, k0) + w * bilinear_channel(table, uv, k1)
+    return (sin_light.to(table.dtype) > horizon).to(table.dtype)
+
+
+# ------------------------------------------------------------------------------------ sampling
+
+def halton(count: int, base: int) -> torch.Tensor:
+    """The first ``count`` points of the radical inverse in ``base`` (index 1..count), float64."""
+    out = torch.zeros(count, dtype=F64)
+    idx = torch.arange(1, count + 1, dtype=torch.long)
+    f = 1.0
+    i = idx.clone()
+    while bool((i > 0).any()):
+        f = f / base
+        out += f * (i % base).to(F64)
+        i = i // base
+    return out
+
+
+def texel_surface(scene, hf: HeightField, uv: torch.Tensor):
+    """shadelab.surface.SurfacePoints at texture points ``uv`` ``[M, 2]`` of the object's own mesh grid
+    (the faces of shapes.parametric_mesh: (a, b, c) per cell, then (a, c, d) per cell)."""
+    from shadelab.surface import surface_points
+    n = hf.mesh_n
+    x = uv[:, 0].clamp(0.0, 1.0) * n
+    y = uv[:, 1].clamp(0.0, 1.0) * n
+    i = torch.floor(x).clamp(0, n - 1)
+    j = torch.floor(y).clamp(0, n - 1)
+    fu, fv = x - i, y - j
+    cell = (j * n + i).long()
+    lower = fu >= fv
+    face = torch.where(lower, cell, cell + n * n)
+    bary = torch.where(lower[:, None], torch.stack([1 - fu, fu - fv, fv], -1),
+                       torch.stack([1 - fv, fu, fv - fu], -1))
+    offset = int(scene.face_offsets()[hf.obj])
+    return surface_points(scene, face + offset, bary)
+

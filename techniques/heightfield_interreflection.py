@@ -1,0 +1,260 @@
+"""heightfield_interreflection: one bounce of light inside a height field through scattering textures
+(survey §6.4.3 and its Figure 10, [25] Heidrich, Daubert, Kautz & Seidel 2000).
+
+The survey (§6.4.3): "a fixed set D = {d_i} of sample directions on the sphere is chosen. Then a ray is
+shot from each grid point in the height field into each of the directions d_i and intersected with the
+height field geometry. A scattering texture S_i holds the intersections for all rays starting at any
+point in the height field in one particular direction d_i. [...] First the direct illumination of the
+height field in viewing direction -d_i with light arriving from l is computed by a bump mapping step
+(including self-shadowing) and stored in a texture L_d. [...] For each surface point p the visible
+point q = S_i[p] is looked up in the scattering texture corresponding to d_i. q is used as an index
+into the direct light texture L_d, yielding the light arriving at p in direction -d_i. [...] the
+contributions from all q_i = S_i[p] have to be summed up. [...] Good quality needs more than 50 sample
+directions."
+
+What this file does (per height field, techniques/_heightfield.py):
+
+- precompute (geometry and materials only, never lights): D = ``directions`` directions d_i on the
+  whole sphere of the height field's local frame (y up), the first D points of the Halton sequence in
+  bases 2 and 3 mapped area-preservingly to the sphere (so the sets are nested: adding directions keeps
+  the old ones), each with the solid angle 4 pi / D; for every texel x of an ``R x R`` grid
+  (``resolution``), S_i(x): the texture coordinates of the first hit of the ray from x along d_i with the
+  height field (marched every half grid cell, refined by 10 bisections), or none (it leaves the square
+  or rises above the highest point; rays into the texel's own surface, n_g . d_i <= 0, are none). Also
+  the horizon map of horizon_map (``azimuths`` K, 8 bit) for the self-shadowing of the direct light.
+- shade, per frame (the light may move): L_d,i(q) = f_q(l, -d_i) cos theta_l E V_horizon(q, l) at every
+  texel q and direction (the exact BRDF of the scene at the texel's own surface point, shadelab's
+  hemisphere rule), then the incident radiance table L_in(x, i) = L_d,i(S_i(x)) (bilinear lookup of
+  L_d at the hit coordinates: the dependent texture read), then per pixel p at its uv: bilinear L_in,
+  and L_out(p) = direct(p) + sum_i f_p(d_i, v) cos theta_i L_in(p, i) 4 pi / D (for Lambert,
+  rho/pi sum L cos dw), direct(p) being horizon_map's (exact BRDF x horizon visibility).
+
+Choices: directions over the sphere (the survey's words) rather than the hemisphere, so slopes see
+directions below the base plane; the solid angle is uniform, which assumes the object's transform is
+a similarity (rotation, uniform scale, translation). The gather is one bounce (the survey's two
+reflections, q then p): the reference to compare with has ``bounces: 1``. On a height-mapped plane the
+bounce's front-facing and hemisphere tests use the bumped normal in place of the flat geometric one
+(the surface the map stands for); the direct light keeps shadelab's rule. Other objects of the scene
+neither receive nor send indirect light here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from shadelab import brdf as brdf_module
+from shadelab.lights import incident
+from shadelab.shading import front_facing, lit_side, shading_frame
+
+from ._heightfield import (F64, check_int, halton, height_fields, horizon_visibility, light_local,
+                           support_reason, texel_surface, texel_uv)
+from .common import delta_lights, direct_delta
+from .horizon_map import horizon_tables, horizon_visibility_fn
+from .registry import Technique, register
+
+
+@dataclass(frozen=True)
+class Params:
+    directions: int = 64        # D scattering directions (the survey: > 50 for quality)
+    resolution: int = 32        # side of the scattering and direct-light textures
+    azimuths: int = 32          # K of the horizon map used for the direct light's self-shadowing
+
+    def validate(self) -> None:
+        check_int("directions", self.directions, 1, 4096)
+        check_int("resolution", self.resolution, 2, 1024)
+        check_int("azimuths", self.azimuths, 2, 256)
+
+
+def sphere_directions(count: int) -> torch.Tensor:
+    """``[D, 3]`` unit directions in the height field's local frame (x, y up, z): Halton (2, 3) mapped
+    to the sphere by y = 1 - 2 u1, phi = 2 pi u2 (nested in ``count``)."""
+    u1, u2 = halton(count, 2), halton(count, 3)
+    y = 1.0 - 2.0 * u1
+    r = torch.sqrt((1.0 - y * y).clamp_min(0.0))
+    phi = 2.0 * math.pi * u2
+    return torch.stack([r * torch.cos(phi), y, r * torch.sin(phi)], -1)
+
+
+def scattering_textures(hf, uv: torch.Tensor, dirs: torch.Tensor, start_ok: torch.Tensor,
+                        block: int = 16, bisections: int = 10) -> tuple[torch.Tensor, torch.Tensor]:
+    """First hits of the rays from ``uv`` ``[T, 2]`` along local ``dirs`` ``[D, 3]`` with the height field.
+
+    ``start_ok`` ``[T, D]`` bool: rays to trace. Returns (hit uv ``[T, D, 2]``, hit ``[T, D]`` bool)."""
+    t_count, d_count = uv.shape[0], dirs.shape[0]
+    hit_uv = torch.zeros(t_count, d_count, 2, dtype=F64)
+    hit = torch.zeros(t_count, d_count, dtype=torch.bool)
+    n, size = hf.n, hf.size
+    ds = 0.5 * size / n                                           # local horizontal step: half a cell
+    h0_all = hf.height(uv)
+    hmax = float(hf.heights.max())
+    for i in range(d_count):
+        dx, dy, dz = (float(c) for c in dirs[i])
+        hn = math.hypot(dx, dz)
+        if hn < 1e-9:                                             # straight up: never hits; down: itself
+            continue
+        step_uv = torch.tensor([dx / hn, -dz / hn], dtype=F64) / size   # uv per local horizontal unit
+        slope = dy / hn
+        active = start_ok[:, i].nonzero().squeeze(1)
+        s_prev = torch.zeros(active.numel(), dtype=F64)
+        k = 0
+        while active.numel() > 0:
+            s = (torch.arange(k, k + block, dtype=F64) + 0.5) * ds          # [S]
+            p, h0 = uv[active], h0_all[active]
+            q = p[:, None, :] + s[None, :, None] * step_uv                  # [A, S, 2]
+            inside = ((q >= 0.0) & (q <= 1.0)).all(-1)
+            below = (hf.height(q.reshape(-1, 2)).reshape(q.shape[:2]) >= h0[:, None] + slope * s[None, :]) & inside
+            any_hit = below.any(1)
+            if bool(any_hit.any()):
+                first = torch.argmax(below.to(torch.int8), dim=1)
+                sel = any_hit.nonzero().squeeze(1)
+                hi = s[first[sel]]
+                lo = torch.where(first[sel] > 0, s[(first[sel] - 1).clamp_min(0)], s_prev[sel])
+                ps, hs = p[sel], h0[sel]
+                for _ in range(bisections):                          # the crossing, to a fraction of a step
+                    mid = 0.5 * (lo + hi)
+                    qm = ps + mid[:, None] * step_uv
+                    under = hf.height(qm) >= hs + slope * mid
+                    hi = torch.where(under, mid, hi)
+                    lo = torch.where(under, lo, mid)
+                idx = active[sel]
+                hit_uv[idx, i] = ps + hi[:, None] * step_uv
+                hit[idx, i] = True
+            ray_top = h0 + slope * float(s[-1])
+            done = any_hit | ~inside[:, -1] | (ray_top > hmax)
+            s_prev = torch.full_like(s_prev, float(s[-1]))[~done]
+            active = active[~done]
+            k += block
+    return hit_uv, hit
+
+
+def _surface_normal(hf, geometric: torch.Tensor, shading: torch.Tensor) -> torch.Tensor:
+    """The normal of the surface the bounce travels between: the mesh's geometric normal for displaced
+    geometry; for a height-mapped plane the bumped normal (the displaced surface the map stands for has
+    it as its geometric normal; the flat plane's would call every texel lit from below back-facing)."""
+    return shading if hf.kind == "bump" else geometric
+
+
+def _gather(table: torch.Tensor, uv: torch.Tensor, channel: torch.Tensor) -> torch.Tensor:
+    """Bilinear (clamp to edge) lookup of ``table`` ``[R, R, D, 3]`` at ``uv`` ``[M, 2]`` in channel
+    ``[M]`` -> ``[M, 3]``."""
+    res = table.shape[0]
+    x = uv[:, 0] * res - 0.5
+    y = uv[:, 1] * res - 0.5
+    x0, y0 = torch.floor(x), torch.floor(y)
+    fx, fy = (x - x0)[:, None].to(table.dtype), (y - y0)[:, None].to(table.dtype)
+    x0, y0 = x0.long(), y0.long()
+    x1, y1 = (x0 + 1).clamp(0, res - 1), (y0 + 1).clamp(0, res - 1)
+    x0, y0 = x0.clamp(0, res - 1), y0.clamp(0, res - 1)
+    return ((1 - fy) * ((1 - fx) * table[y0, x0, channel] + fx * table[y0, x1, channel])
+            + fy * ((1 - fx) * table[y1, x0, channel] + fx * table[y1, x1, channel]))
+
+
+@register("heightfield_interreflection")
+class HeightfieldInterreflection(Technique):
+    survey = "§6.4.3 [25]"
+    description = ("scattering textures S_i (first hits of D directions per texel) gather one bounce of "
+                   "the direct light L_d inside a height field (Heidrich et al. 2000, survey Fig. 10)")
+    capabilities = frozenset({"bump_mapping", "self_shadowing", "interreflections", "dynamic_lighting"})
+    Params = Params
+    knob = "directions"
+    reads = frozenset({"geometry", "materials"})
+    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view", "uv")
+
+    def supports(self, scene) -> str | None:
+        reason = support_reason(scene)
+        if reason is None and int(scene.bounces) < 1:
+            reason = "adds one bounce of interreflection; the scene asks for none (bounces: 0)"
+        return reason
+
+    def precompute(self, scene) -> dict:
+        """``{"objects", "dirs" [D, 3] local, "horizon_<k>" [R, R, K], "hit_uv_<k>" [R, R, D, 2],
+        "hit_<k>" [R, R, D] bool}`` (float64)."""
+        p = self.params
+        res, d_count = p.resolution, p.directions
+        out = horizon_tables(scene, p.azimuths, res, "8bit")
+        dirs = sphere_directions(d_count)
+        out["dirs"] = dirs
+        for hf in height_fields(scene):
+            uv = texel_uv(res).reshape(-1, 2)
+            sp = texel_surface(scene, hf, uv)
+            world = dirs @ hf.L.T
+            world = world / world.norm(dim=-1, keepdim=True)
+            start_ok = (_surface_normal(hf, sp.geometric_normal, sp.shading_normal) @ world.T) > 0   # [T, D]
+            hit_uv, hit = scattering_textures(hf, uv, dirs, start_ok)
+            out[f"hit_uv_{hf.obj}"] = hit_uv.reshape(res, res, d_count, 2)
+            out[f"hit_{hf.obj}"] = hit.reshape(res, res, d_count)
+        return out
+
+    def incident_table(self, scene, hf, state: dict, dtype: torch.dtype) -> torch.Tensor:
+        """L_in ``[R, R, D, 3]``: radiance arriving at each texel from each d_i after one reflection of
+        the direct light (zero where S_i has no hit)."""
+        res, d_count = self.params.resolution, self.params.directions
+        uv = texel_uv(res).reshape(-1, 2)
+        t_count = uv.shape[0]
+        sp = texel_surface(scene, hf, uv)
+        world = state["dirs"] @ hf.L.T
+        world = world / world.norm(dim=-1, keepdim=True)                     # [D, 3]
+        wo = (-world)[None].expand(t_count, d_count, 3).reshape(-1, 3)       # towards the receiving p
+        rep = lambda x: x[:, None].expand(t_count, d_count, *x.shape[1:]).reshape(-1, *x.shape[1:])
+        ns, tan = rep(sp.shading_normal), rep(sp.tangent)
+        ng = rep(_surface_normal(hf, sp.geometric_normal, sp.shading_normal))
+        frame = shading_frame(ns, ng, tan, wo)
+        wo_l = frame.to_local(wo)
+        mat = scene.objects[hf.obj].material
+        model = brdf_module.get(mat.model)
+        params = mat.params_at(rep(sp.uv) if mat.is_textured else None, t_count * d_count, F64)
+        facing = front_facing(ng, wo)
+        ld = torch.zeros(t_count * d_count, 3, dtype=F64)
+        table = state[f"horizon_{hf.obj}"]
+        for light in delta_lights(scene):
+            wi, irradiance, _ = incident(light, sp.position)                 # [T, 3]
+            phi, s = light_local(hf, wi)
+            vis = horizon_visibility(table, uv, phi, s)                       # [T]
+            wi_r = rep(wi)
+            ok = lit_side(frame, ng, wi_r) & facing
+            f = model.eval(frame.to_local(wi_r), wo_l, params)
+            ld += torch.where(ok[:, None], f * rep(irradiance) * rep(vis)[:, None], 0.0)
+        ld = ld.reshape(res, res, d_count, 3)
+        hit_uv = state[f"hit_uv_{hf.obj}"].reshape(-1, 2)
+        hit = state[f"hit_{hf.obj}"].reshape(-1)
+        channel = torch.arange(d_count).repeat(t_count)
+        lin = _gather(ld, hit_uv, channel) * hit[:, None].to(F64)
+        return lin.reshape(res, res, d_count, 3).to(dtype)
+
+    def shade(self, gbuffer, scene, state):
+        """[B, H, W, 3] radiance in the G-buffer's dtype: direct (exact BRDF x horizon visibility) plus
+        one bounce gathered through the scattering textures."""
+        px = gbuffer.pixels()
+        dtype = gbuffer.dtype
+        total = direct_delta(gbuffer, scene, visibility=horizon_visibility_fn(gbuffer, scene, state))
+        d_count = self.params.directions
+        weight = 4.0 * math.pi / d_count
+        for hf in height_fields(scene):
+            if hf.obj not in state["objects"]:
+                continue
+            sel = px.instance == hf.obj
+            m = int(sel.sum())
+            if m == 0:
+                continue
+            lin = self.incident_table(scene, hf, state, dtype)                 # [R, R, D, 3]
+            uv = px.uv[sel].to(F64)
+            channel = torch.arange(d_count).repeat(m)
+            lin_px = _gather(lin, uv.repeat_interleave(d_count, 0), channel)   # [m D, 3]
+            world = state["dirs"] @ hf.L.T
+            world = (world / world.norm(dim=-1, keepdim=True)).to(dtype)       # [D, 3]
+            rep = lambda x: x[:, None].expand(m, d_count, *x.shape[1:]).reshape(-1, *x.shape[1:])
+            ns, tan, view = rep(px.shading_normal[sel]), rep(px.tangent[sel]), rep(px.view[sel])
+            ng = rep(_surface_normal(hf, px.geometric_normal[sel], px.shading_normal[sel]))
+            frame = shading_frame(ns, ng, tan, view)
+            wi = world[None].expand(m, d_count, 3).reshape(-1, 3)
+            mat = scene.objects[hf.obj].material
+            model = brdf_module.get(mat.model)
+            params = mat.params_at(rep(px.uv[sel].to(F64)) if mat.is_textured else None, m * d_count, dtype)
+            ok = lit_side(frame, ng, wi)
+            f = model.eval(frame.to_local(wi), frame.to_local(view), params)
+            contrib = torch.where(ok[:, None], f * lin_px, 0.0).reshape(m, d_count, 3).sum(1) * weight
+            total[sel] = total[sel] + contrib
+        return px.scatter(total)

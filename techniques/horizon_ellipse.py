@@ -1,0 +1,122 @@
+"""horizon_ellipse: shadows in bump maps from an ellipse fitted to each texel's horizon (survey §6.4.2,
+[25] Heidrich, Daubert, Kautz & Seidel 2000, "Illuminating micro geometry based on precomputed
+visibility").
+
+The survey (§6.4.2): "The other technique [25] fits an ellipse to the horizon, stores the parameters of
+the ellipse in texture maps and performs per-pixel operations to check whether a pixel is inside or
+outside the ellipse, i.e. whether it is lit or in shadow." Eq. 8 (point and directional lights) is
+shaded with the exact BRDF of the scene (techniques/common.direct_delta and the hemisphere rule) times
+this visibility.
+
+Precompute (geometry and materials only; never lights, so moving a light reuses it): per texel of an
+``R x R`` texture (``resolution``, the knob) of each height field (techniques/_heightfield.py), the
+horizon elevation e_k at ``fit_azimuths`` azimuths phi_k (marched as horizon_map does); the boundary of
+the visible cone, projected orthographically onto the tangent (base) plane, is the closed curve of
+points cos(max(e_k, 0)) (cos phi_k, sin phi_k) (a horizon below the base plane is clamped to it: the
+representation covers the upper hemisphere, as the paper's). An ellipse is fitted to these points by
+linear least squares in the conic form Q(x, y) = a x^2 + b x y + c y^2 + d x + e y = 1 (the zenith, at
+the origin, is always visible from a height field, so the conic's constant can be normalised to -1).
+The five coefficients are stored at ``precision`` (8 bit by default, the paper's RGBA-era textures:
+each coefficient range-scaled over the texture to unorm; 5 bytes per texel).
+
+Shade: the five coefficients are looked up bilinearly (clamp to edge), the light direction in the
+tangent frame is projected to (x, y); lit where Q(x, y) < 1 and the light is above the base plane, hard
+(no smoothing).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from ._heightfield import (F64, bilinear, check_int, check_precision, height_fields, light_local,
+                           march_horizons, quantize, support_reason, texel_uv)
+from .common import direct_delta
+from .registry import Technique, register
+
+COEFFICIENTS = 5
+
+
+@dataclass(frozen=True)
+class Params:
+    resolution: int = 64        # ellipse texture side (texels)
+    fit_azimuths: int = 32      # horizon samples the ellipse is fitted to, per texel
+    precision: str = "8bit"     # storage of the 5 conic coefficients: 8bit, fp16, fp32
+
+    def validate(self) -> None:
+        check_int("resolution", self.resolution, 2, 4096)
+        check_int("fit_azimuths", self.fit_azimuths, 5, 1024)
+        check_precision("precision", self.precision)
+
+
+def fit_ellipses(elev: torch.Tensor, phis: torch.Tensor) -> torch.Tensor:
+    """Least-squares conics ``[M, 5]`` (a, b, c, d, e) through the projected horizons ``elev`` ``[M, K]``
+    (radians, azimuths ``phis`` ``[K]``): Q(x, y) = a x^2 + b x y + c y^2 + d x + e y ~ 1."""
+    r = torch.cos(elev.clamp(0.0, 0.5 * math.pi))
+    x, y = r * torch.cos(phis), r * torch.sin(phis)
+    design = torch.stack([x * x, x * y, y * y, x, y], dim=-1)                 # [M, K, 5]
+    rhs = torch.ones(*x.shape, 1, dtype=F64)
+    # normal equations, regularised a hair so that a degenerate texel still has a solution
+    ata = design.transpose(1, 2) @ design + 1e-12 * torch.eye(COEFFICIENTS, dtype=F64)
+    return torch.linalg.solve(ata, design.transpose(1, 2) @ rhs)[..., 0]
+
+
+def conic(coef: torch.Tensor, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    """Q(x, y) for coefficients ``[N, 5]`` and points ``[N]``."""
+    return (coef[:, 0] * x * x + coef[:, 1] * x * y + coef[:, 2] * y * y + coef[:, 3] * x + coef[:, 4] * y)
+
+
+@register("horizon_ellipse")
+class HorizonEllipse(Technique):
+    survey = "§6.4.2 [25]"
+    description = ("an ellipse fitted (least squares) to each texel's projected horizon; light inside "
+                   "the ellipse is visible (Heidrich, Daubert, Kautz & Seidel 2000)")
+    capabilities = frozenset({"bump_mapping", "self_shadowing", "dynamic_lighting"})
+    Params = Params
+    knob = "resolution"
+    reads = frozenset({"geometry", "materials"})
+    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view", "uv")
+
+    def supports(self, scene) -> str | None:
+        return support_reason(scene)
+
+    def precompute(self, scene) -> dict:
+        """``{"objects": [...], "ellipse_<k>": [R, R, 5] stored conic coefficients}`` (float64)."""
+        p = self.params
+        phis = torch.arange(p.fit_azimuths, dtype=F64) * (2.0 * math.pi / p.fit_azimuths)
+        out = {"objects": []}
+        for hf in height_fields(scene):
+            uv = texel_uv(p.resolution).reshape(-1, 2)
+            coef = fit_ellipses(march_horizons(hf, uv, phis), phis)
+            lo, hi = coef.min(0).values, coef.max(0).values
+            stored = quantize(coef, p.precision, lo, hi)
+            out["objects"].append(hf.obj)
+            out[f"ellipse_{hf.obj}"] = stored.reshape(p.resolution, p.resolution, COEFFICIENTS)
+        return out
+
+    def visibility_fn(self, gb, scene, state):
+        """``visibility(light_index, wi [N, 3], dist [N]) -> [N]`` (for direct_delta)."""
+        px = gb.pixels()
+        hfs = {hf.obj: hf for hf in height_fields(scene)}
+        sels = [(k, px.instance == k) for k in state["objects"] if k in hfs]
+        uv = px.uv.to(F64)
+
+        def visibility(i, wi, dist):
+            vis = torch.ones(px.count, dtype=gb.dtype)
+            for k, sel in sels:
+                if not bool(sel.any()):
+                    continue
+                phi, s = light_local(hfs[k], wi[sel])
+                r = torch.sqrt((1.0 - s * s).clamp_min(0.0))
+                coef = bilinear(state[f"ellipse_{k}"], uv[sel])
+                inside = conic(coef, r * torch.cos(phi), r * torch.sin(phi)) < 1.0
+                vis[sel] = (inside & (s > 0)).to(gb.dtype)
+            return vis
+        return visibility
+
+    def shade(self, gbuffer, scene, state):
+        """[B, H, W, 3] radiance in the G-buffer's dtype: exact BRDF x ellipse visibility."""
+        px = gbuffer.pixels()
+        return px.scatter(direct_delta(gbuffer, scene, visibility=self.visibility_fn(gbuffer, scene, state)))

@@ -1,0 +1,109 @@
+"""horizon_map: Sloan & Cohen's interactive horizon mapping (survey §6.4.2, [70], after Max 1988).
+
+The survey (§6.4.2): "The technique proposed by Sloan and Cohen [70] samples the height of the horizon at
+a number of positions and stores these heights in texture maps. When rendering the bump map they
+transform the light position into a height value, and use per-pixel operations to perform the
+comparison between the stored per-pixel height values and the light source height value." It shades
+Eq. 8 (point and directional lights) with the exact BRDF of the scene (techniques/common.direct_delta,
+the hemisphere rule of shadelab/shading.py) times this visibility.
+
+Precompute (reads geometry and materials only, never lights: dynamic lighting): the height field of
+every ``heightfield`` object (its own mesh grid) or height-mapped ``plane`` (techniques/_heightfield.py);
+for each texel of an ``R x R`` texture (``resolution``) and each of K = ``azimuths`` directions
+phi_k = 2 pi k / K in the (u, v) plane, the horizon elevation: the steepest elevation to any height-field
+sample along that azimuth (marched every half grid cell to the edge of the square). Stored as
+sin(elevation) in ``precision`` (the paper's 8-bit textures by default: unorm over [-1, 1]), K
+channels per texel, K bytes per texel at 8 bit.
+
+Shade: per pixel, the light direction in the height field's tangent frame gives an azimuth and an
+elevation; the stored horizon is interpolated linearly between the two nearest stored azimuths (the
+paper's piecewise-linear basis textures) and bilinearly over texels (clamp to edge); the light is
+visible where sin(light elevation) exceeds it. The comparison is hard (a step; Sloan & Cohen also
+offered a soft ramp, which we do not use: a step is what the reference's shadow rays give). Pixels of
+other objects get no shadow from this technique, and other objects cast none on the height field (its
+subject is the height field, DESIGN.md). A point light is tested by its direction alone, as a distant
+one (the paper's assumption): a point light nearer than the horizon's occluder is wrongly shadowed.
+
+Storage: ``azimuths`` bytes per texel at 8 bit (scripts/repro_horizon_storage.py compares it with
+horizon_ellipse's 5 coefficients at equal bytes).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from ._heightfield import (F64, check_int, check_precision, height_fields, horizon_visibility,
+                           light_local, march_horizons, quantize, support_reason, texel_uv)
+from .common import direct_delta
+from .registry import Technique, register
+
+
+@dataclass(frozen=True)
+class Params:
+    azimuths: int = 16          # K horizon directions per texel
+    resolution: int = 64        # horizon texture side (texels)
+    precision: str = "8bit"     # storage of sin(horizon): 8bit, fp16, fp32
+
+    def validate(self) -> None:
+        check_int("azimuths", self.azimuths, 2, 256)
+        check_int("resolution", self.resolution, 2, 4096)
+        check_precision("precision", self.precision)
+
+
+def horizon_tables(scene, azimuths: int, resolution: int, precision: str) -> dict:
+    """``{"objects": [object index...], "horizon_<k>": [R, R, K] stored sin(horizon)}`` (float64)."""
+    out = {"objects": []}
+    phis = torch.arange(azimuths, dtype=F64) * (2.0 * math.pi / azimuths)
+    for hf in height_fields(scene):
+        uv = texel_uv(resolution).reshape(-1, 2)
+        elev = march_horizons(hf, uv, phis)
+        table = quantize(torch.sin(elev), precision, -1.0, 1.0).reshape(resolution, resolution, azimuths)
+        out["objects"].append(hf.obj)
+        out[f"horizon_{hf.obj}"] = table
+    return out
+
+
+def horizon_visibility_fn(gb, scene, state: dict, key: str = "horizon"):
+    """``visibility(light_index, wi [N, 3], dist [N]) -> [N]`` for techniques/common.direct_delta from
+    the stored horizon tables of ``state``."""
+    px = gb.pixels()
+    hfs = {hf.obj: hf for hf in height_fields(scene)}
+    sels = [(k, px.instance == k) for k in state["objects"] if k in hfs]
+    uv = px.uv.to(F64)
+
+    def visibility(i, wi, dist):
+        vis = torch.ones(px.count, dtype=gb.dtype)
+        for k, sel in sels:
+            if not bool(sel.any()):
+                continue
+            phi, s = light_local(hfs[k], wi[sel])
+            vis[sel] = horizon_visibility(state[f"{key}_{k}"], uv[sel], phi, s).to(gb.dtype)
+        return vis
+    return visibility
+
+
+@register("horizon_map")
+class HorizonMap(Technique):
+    survey = "§6.4.2 [70]"
+    description = ("horizon maps: K horizon elevations per texel of the height field, light elevation "
+                   "against the azimuth-interpolated horizon (Sloan & Cohen 2000)")
+    capabilities = frozenset({"bump_mapping", "self_shadowing", "dynamic_lighting"})
+    Params = Params
+    knob = "azimuths"
+    reads = frozenset({"geometry", "materials"})
+    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view", "uv")
+
+    def supports(self, scene) -> str | None:
+        return support_reason(scene)
+
+    def precompute(self, scene) -> dict:
+        p = self.params
+        return horizon_tables(scene, p.azimuths, p.resolution, p.precision)
+
+    def shade(self, gbuffer, scene, state):
+        """[B, H, W, 3] radiance in the G-buffer's dtype: exact BRDF x horizon-map visibility."""
+        px = gbuffer.pixels()
+        return px.scatter(direct_delta(gbuffer, scene, visibility=horizon_visibility_fn(gbuffer, scene, state)))

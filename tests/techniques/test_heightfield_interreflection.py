@@ -1,0 +1,241 @@
+"""heightfield_interreflection (§6.4.3, [25], survey Fig. 10): no bounce on a flat field, the one-bounce
+light converging along the number of directions against the reference's ``bounces: 1`` on a deep
+Lambertian height field, a bounded error, dynamic lighting, the bump-map case agreeing with its displaced
+twin, batched, finite on stress inputs."""
+
+from __future__ import annotations
+
+import copy
+import functools
+from pathlib import Path
+
+import pytest
+import torch
+import yaml
+
+import shadelab as sl
+from shadelab.reference import render_reference
+from techniques._heightfield import height_fields
+from techniques.heightfield_interreflection import sphere_directions
+from techniques.registry import technique
+
+SCENES = Path(__file__).resolve().parents[2] / "configs" / "scenes"
+PROBE = SCENES / "heightfield_bounce.yaml"
+W, H = 48, 36
+
+
+def probe_spec() -> dict:
+    return yaml.safe_load(PROBE.read_text())
+
+
+@functools.lru_cache(maxsize=None)
+def _probe():
+    scene = sl.load_scene(PROBE)
+    gb = sl.rasterize(scene, W, H)
+    ref = render_reference(scene, gb, spp=128, replicas=8)            # one bounce: Monte Carlo
+    direct = render_reference(scene.with_spec(bounces=0), gb, spp=8)  # delta light: deterministic
+    return scene, gb, ref, direct
+
+
+@functools.lru_cache(maxsize=None)
+def _state(**params):
+    tech = technique("heightfield_interreflection", **params)
+    return tech, tech.precompute(_probe()[0])
+
+
+@functools.lru_cache(maxsize=None)
+def _direct_technique(resolution: int = 32, azimuths: int = 32):
+    """horizon_map with the same texture: the direct part of this technique, to isolate the bounce."""
+    scene, gb, _, _ = _probe()
+    h = technique("horizon_map", azimuths=azimuths, resolution=resolution)
+    return h.shade(gb, scene, h.precompute(scene))
+
+
+def relmse(x, ref, mask, y=None) -> float:
+    """relMSE of x against y (default the reference), in the units of the whole image's reference, minus
+    the reference's noise."""
+    r = ref.radiance
+    y = r if y is None else y
+    err = ((x - y) ** 2 / (r ** 2 + 0.01))[mask].mean()
+    noise = (ref.variance / (r ** 2 + 0.01))[mask].mean()
+    return float(err - noise)
+
+
+def bounce_error(img, resolution: int = 32) -> float:
+    """Error of the technique's bounce alone: (image - its own direct part) against (reference - exact
+    direct), so that the horizon map's edge misclassifications do not hide the gather's convergence."""
+    _, gb, ref, direct = _probe()
+    return relmse(img - _direct_technique(resolution), ref, gb.mask, ref.radiance - direct.radiance)
+
+
+def test_flat_field_has_no_bounce_and_is_exact():
+    """Analytic case: on a flat height field no ray hits, so the image is the exact direct light."""
+    spec = probe_spec()
+    spec["objects"][0]["geometry"]["amplitude"] = 0.0
+    scene = sl.load_scene(spec)
+    tech = technique("heightfield_interreflection", directions=16, resolution=8)
+    state = tech.precompute(scene)
+    assert not state[f"hit_{height_fields(scene)[0].obj}"].any()
+    gb = sl.rasterize(scene, 32, 24)
+    img = tech.shade(gb, scene, state)
+    ref = render_reference(scene.with_spec(bounces=0), gb, spp=8, cache=False)
+    fg = gb.mask
+    assert (img[~fg] == 0).all()
+    assert ((img[fg] - ref.radiance[fg]).abs() / ref.radiance[fg].clamp_min(1e-3)).max() < 1e-4
+
+
+def test_directions_are_nested_and_cover_the_sphere():
+    d8, d64 = sphere_directions(8), sphere_directions(64)
+    assert torch.equal(d64[:8], d8)
+    assert torch.allclose(d64.norm(dim=-1), torch.ones(64, dtype=torch.float64))
+    assert abs(float(d64[:, 1].mean())) < 0.05 and abs(float(sphere_directions(1024)[:, 1].mean())) < 0.01
+
+
+def test_bounce_converges_along_directions():
+    """Nested direction sets (Halton): doubling D never worse beyond the reference's noise (and 5 %),
+    strictly better from 8 to 32 (measured bounce-only relMSE 0.058, 0.021, 0.0065 at D = 8, 16, 32;
+    0.0017 and 0.0011 at 64 and 128, in the slow test)."""
+    errs = []
+    for d in (8, 16, 32):
+        tech, state = _state(directions=d)
+        errs.append(bounce_error(tech.shade(_probe()[1], _probe()[0], state)))
+    for a, b in zip(errs, errs[1:]):
+        assert b <= 1.05 * a + 1e-4, errs
+    assert errs[-1] < 0.25 * errs[0], errs
+
+
+@pytest.mark.slow
+def test_bounce_converges_along_directions_full_range():
+    errs = []
+    for d in (8, 16, 32, 64, 128):
+        tech, state = _state(directions=d)
+        errs.append(bounce_error(tech.shade(_probe()[1], _probe()[0], state)))
+    for a, b in zip(errs, errs[1:]):
+        assert b <= 1.05 * a + 2e-4, errs
+    assert errs[-1] < 0.05 * errs[0], errs
+
+
+def test_error_bound_against_the_one_bounce_reference():
+    """D = 64 at 32^2 texels (48 x 36 pixels, 128 spp: noise 0.0012, subtracted): the bounce alone
+    measured 0.0017 (bound 0.003, x1.5 plus the noise estimate's own spread); the whole image 0.087
+    (bound 0.12: dominated by the 32^2 horizon map's shadow edges), below the direct light alone (0.131,
+    which misses the 8.5 % of the light that is indirect). The mean brightness is within 0.2 % of the
+    reference's (measured 1.002; bound 3 %)."""
+    scene, gb, ref, _ = _probe()
+    tech, state = _state(directions=64)
+    img = tech.shade(gb, scene, state)
+    assert img.shape == (2, H, W, 3) and img.dtype == torch.float32
+    fg = gb.mask
+    assert bounce_error(img) < 0.003
+    total = relmse(img, ref, fg)
+    assert total < 0.12 and total < relmse(_direct_technique(), ref, fg)
+    assert abs(float(img[fg].mean() / ref.radiance[fg].mean()) - 1.0) < 0.03
+
+
+def test_dynamic_lighting_reuses_the_precompute():
+    """Moving the light keeps the cache key; the old scattering textures gather the new light's bounce:
+    bounce-only relMSE measured 0.0042 (whole image 0.062); bound x1.5."""
+    scene = _probe()[0]
+    tech, state = _state(directions=64)
+    moved = scene.with_spec(lights=[{"type": "directional", "direction": [0.6, -0.5, -0.6],
+                                     "irradiance": [3.0, 3.0, 3.0]}])
+    assert tech.precompute_inputs(moved) == tech.precompute_inputs(scene)
+    gb = sl.rasterize(moved, W, H)
+    ref = render_reference(moved, gb, spp=128)
+    direct = render_reference(moved.with_spec(bounces=0), gb, spp=8)
+    h = technique("horizon_map", azimuths=32, resolution=32)
+    own_direct = h.shade(gb, moved, h.precompute(moved))
+    err = relmse(tech.shade(gb, moved, state) - own_direct, ref, gb.mask, ref.radiance - direct.radiance)
+    assert err < 1.5 * MOVED_BOUNCE
+
+
+MOVED_BOUNCE = 0.0042      # measured, 48 x 36, 128 spp
+
+
+def test_single_and_batched_cameras_agree():
+    scene, gb, _, _ = _probe()
+    tech, state = _state(directions=8)
+    both = tech.shade(gb, scene, state)
+    spec = probe_spec()
+    for b in range(2):
+        one = copy.deepcopy(spec)
+        one["cameras"] = [spec["cameras"][b]]
+        s1 = sl.load_scene(one)
+        img = tech.shade(sl.rasterize(s1, W, H), s1, state)[0]
+        assert torch.allclose(img, both[b], rtol=1e-5, atol=1e-7)
+
+
+def test_bump_map_case_matches_its_displaced_twin():
+    """Capability bump_mapping: the reference traces no height field on a height-mapped plane, so the
+    technique is checked for serving it as it serves the same heights displaced for real (a heightfield
+    of the same image, amplitude and size, 128 cells: identical height grids): the incident one-bounce
+    tables agree (sums within 5 %, measured 1.5 %) and the scattering textures hit the same texels
+    (measured 99.9 %; bound 99 %)."""
+    spec = yaml.safe_load((SCENES / "bump_plane.yaml").read_text())
+    spec["lights"] = [{"type": "directional", "direction": [-1.0, -0.3, 0.3], "irradiance": [2, 2, 2]}]
+    spec["bounces"] = 1
+    spec["objects"][0]["material"] = {"type": "lambert", "kd": [0.8, 0.8, 0.8],
+                                      "height_map": spec["objects"][0]["material"]["height_map"]}
+    bump = sl.load_scene(spec, base_dir=SCENES)
+    twin_spec = copy.deepcopy(spec)
+    twin_spec["objects"][0]["geometry"] = {"type": "heightfield", "size": 2, "amplitude": 0.04,
+                                           "path": "bump_heights.exr", "subdivisions": 5}
+    twin_spec["objects"][0]["material"] = {"type": "lambert", "kd": [0.8, 0.8, 0.8]}
+    twin = sl.load_scene(twin_spec, base_dir=SCENES)
+    tech = technique("heightfield_interreflection", directions=32, resolution=32)
+    assert tech.supports(bump) is None and tech.supports(twin) is None
+    hb, ht = height_fields(bump)[0], height_fields(twin)[0]
+    assert hb.kind == "bump" and ht.kind == "geometry"
+    assert torch.allclose(hb.heights, ht.heights, atol=1e-6)
+    sb, st = tech.precompute(bump), tech.precompute(twin)
+    lb = tech.incident_table(bump, hb, sb, torch.float64)
+    lt = tech.incident_table(twin, ht, st, torch.float64)
+    assert float(lt.sum()) > 0
+    ratio = float(lb.sum() / lt.sum())
+    assert float((sb[f"hit_{hb.obj}"] == st[f"hit_{ht.obj}"]).float().mean()) > 0.99   # measured 0.9992
+    assert abs(ratio - 1.0) < MEAN_TOL
+    img = tech.shade(sl.rasterize(bump, 32, 24), bump, sb)
+    assert torch.isfinite(img).all()
+
+
+MEAN_TOL = 0.05            # measured ratio 1.015 (bumped vs mesh normals at the texels)
+
+
+def test_stress_inputs_stay_finite_and_float64_agrees():
+    """Grazing and below-horizon lights, grazing view, intensities 1e-6 to 1e6, a glossy material
+    with exponent 1e4 (the gather evaluates the exact BRDF of the scene)."""
+    tech = technique("heightfield_interreflection", directions=8, resolution=8, azimuths=8)
+    for material, intensity in (({"type": "lambert"}, 1e-6), ({"type": "lambert"}, 1e6),
+                                ({"type": "cook_torrance", "roughness": 1e-3}, 1.0),
+                                ({"type": "cook_torrance", "roughness": 1.0}, 1.0),
+                                ({"type": "blinn_phong", "exponent": 1e4}, 1.0),
+                                ({"type": "blinn_phong", "exponent": 1.0}, 1.0)):
+        spec = probe_spec()
+        spec["objects"][0]["material"] = material
+        spec["lights"] = [{"type": "directional", "direction": [1, 0, 0], "irradiance": [intensity] * 3},
+                          {"type": "directional", "direction": [0, 1, 0], "irradiance": [intensity] * 3},
+                          {"type": "point", "position": [0, 0.05, 3], "intensity": [intensity] * 3},
+                          {"type": "directional", "direction": [-0.5, -0.3, 0.1], "irradiance": [intensity] * 3}]
+        spec["cameras"] = [{"position": [0, 0.35, 3]}, {"position": [0.1, 3, 0.0]}]
+        scene = sl.load_scene(spec)
+        state = tech.precompute(scene)
+        img = tech.shade(sl.rasterize(scene, 32, 24), scene, state)
+        assert torch.isfinite(img).all() and (img >= 0).all()
+        img64 = tech.shade(sl.rasterize(scene, 32, 24, dtype=torch.float64), scene, state)
+        assert img64.dtype == torch.float64
+        scale = img64.abs().max().clamp_min(1e-30)
+        assert float((img.double() - img64).abs().max() / scale) < 1e-4
+
+
+def test_unsupported_scenes_and_bad_parameters_say_why():
+    tech = technique("heightfield_interreflection")
+    spheres = {"objects": [{"geometry": {"type": "sphere"}}],
+               "lights": [{"type": "point", "position": [2, 2, 2]}], "cameras": [{"position": [0, 0, 3]}]}
+    assert "heightfield" in tech.supports(sl.load_scene(spheres))
+    env = probe_spec()
+    env["lights"] = [{"type": "environment", "map": {"type": "constant"}}]
+    assert "environment" in tech.supports(sl.load_scene(env))
+    assert "bounces" in tech.supports(sl.load_scene({**probe_spec(), "bounces": 0}))
+    for bad in ({"directions": 0}, {"resolution": 1}, {"azimuths": 1}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            technique("heightfield_interreflection", **bad)

@@ -1,0 +1,267 @@
+"""horizon_map (§6.4.2, [70]): exact where the horizon is sampled, convergent in K, bounded error against
+the shadowed reference on a displaced height field, dynamic lighting, bump-map shadows against a
+brute-force ray-march oracle, batched, finite on stress inputs."""
+
+from __future__ import annotations
+
+import copy
+import functools
+import math
+from pathlib import Path
+
+import pytest
+import torch
+import yaml
+
+import shadelab as sl
+from shadelab.rays import RayScene
+from shadelab.reference import render_reference
+from techniques._heightfield import height_fields, horizon_visibility, light_local, texel_surface, texel_uv
+from techniques.registry import technique
+
+SCENES = Path(__file__).resolve().parents[2] / "configs" / "scenes"
+PROBE = SCENES / "heightfield_grazing.yaml"
+W, H = 64, 48
+
+
+def probe_spec() -> dict:
+    return yaml.safe_load(PROBE.read_text())
+
+
+@functools.lru_cache(maxsize=None)
+def _probe():
+    scene = sl.load_scene(PROBE)
+    gb = sl.rasterize(scene, W, H)
+    ref = render_reference(scene, gb, spp=8)              # delta light: deterministic, zero variance
+    unshadowed = render_reference(scene.with_spec(shadows=False), gb, spp=8)
+    return scene, gb, ref, unshadowed
+
+
+@functools.lru_cache(maxsize=None)
+def _state(scene_key: str, **params):
+    scene = _probe()[0] if scene_key == "probe" else sl.load_scene(scene_key)
+    tech = technique("horizon_map", **params)
+    return tech, tech.precompute(scene)
+
+
+def relmse(x, ref, mask) -> float:
+    y = ref.radiance
+    err = ((x - y) ** 2 / (y ** 2 + 0.01))[mask].mean()
+    noise = (ref.variance / (y ** 2 + 0.01))[mask].mean()
+    return float(err - noise)
+
+
+def test_exact_at_texel_centres_and_stored_azimuths():
+    """Analytic case: at a texel centre, for a light along a stored azimuth, with fp32 storage, there is
+    nothing to interpolate and the test is the height field's own visibility: it must agree with Embree's
+    shadow ray from the mesh (the real geometry) except where the ray grazes a ridge within the march's
+    half-cell sampling (measured: >= 99.7 % of lit-side texels at 10-35 degrees; bound 99 %)."""
+    scene = _probe()[0]
+    tech = technique("horizon_map", azimuths=16, resolution=32, precision="fp32")
+    state = tech.precompute(scene)
+    hf = height_fields(scene)[0]
+    uv = texel_uv(32).reshape(-1, 2)
+    sp = texel_surface(scene, hf, uv)
+    rays = RayScene([o.mesh for o in scene.objects])
+    for k in (1, 5, 11):
+        for elev in (10.0, 20.0, 35.0):
+            phi, e = 2 * math.pi * k / 16, math.radians(elev)
+            d = torch.tensor([math.cos(e) * math.cos(phi), math.sin(e), -math.cos(e) * math.sin(phi)],
+                             dtype=torch.float64)
+            wi = (hf.L @ d) / (hf.L @ d).norm()
+            wi = wi.expand(uv.shape[0], 3)
+            az, s = light_local(hf, wi)
+            assert torch.allclose(az, torch.full_like(az, phi), atol=1e-9)
+            vis = horizon_visibility(state[f"horizon_{hf.obj}"], uv, az, s) > 0.5
+            occluded = rays.occluded(sp.position + 1e-5 * sp.geometric_normal, wi, float("inf"))
+            front = (sp.geometric_normal * wi).sum(-1) > 0
+            assert float((vis == ~occluded)[front].float().mean()) >= 0.99
+
+
+def test_flat_height_field_is_the_unshadowed_exact_image():
+    spec = probe_spec()
+    spec["objects"][0]["geometry"]["amplitude"] = 0.0
+    scene = sl.load_scene(spec)
+    gb = sl.rasterize(scene, 32, 24)
+    tech = technique("horizon_map", azimuths=4, resolution=16)
+    img = tech.shade(gb, scene, tech.precompute(scene))
+    ref = render_reference(scene, gb, spp=8, cache=False)
+    fg = gb.mask
+    assert (img[~fg] == 0).all()
+    rel = (img[fg] - ref.radiance[fg]).abs() / ref.radiance[fg].abs().clamp_min(1e-3)
+    assert rel.max() < 1e-4
+
+
+def test_error_bound_and_self_shadowing_on_the_probe():
+    """K = 32 at 64^2 texels on the grazing probe: measured relMSE 0.033 (misclassified pixels along
+    shadow edges, each costing ~(x/0.1)^2 where the reference is black); bound 0.05 (x1.5). The scene
+    occludes: the unshadowed image scores 0.198, and 7 % of the pixels are in shadow."""
+    scene, gb, ref, uns = _probe()
+    fg = gb.mask
+    shadowed = (ref.radiance[fg].sum(-1) < 0.999 * uns.radiance[fg].sum(-1)).float().mean()
+    assert shadowed > 0.05
+    tech, state = _state("probe", azimuths=32)
+    img = tech.shade(gb, scene, state)
+    assert img.shape == (2, H, W, 3) and img.dtype == torch.float32
+    err = relmse(img, ref, fg)
+    assert err < 0.05
+    assert err < 0.25 * relmse(uns.radiance, ref, fg)
+
+
+def test_convergence_in_azimuths():
+    """Doubling K never worse beyond noise (the reference is deterministic here; we allow 2 % for
+    a pixel flipping at an edge), strictly better from 4 to 32 (measured 0.177, 0.140, 0.038, 0.033)."""
+    scene, gb, ref, _ = _probe()
+    errs = [relmse(_state("probe", azimuths=k)[0].shade(gb, scene, _state("probe", azimuths=k)[1]), ref, gb.mask)
+            for k in (4, 8, 16, 32)]
+    for a, b in zip(errs, errs[1:]):
+        assert b <= a * 1.02 + 1e-4, errs
+    assert errs[-1] < 0.5 * errs[0], errs
+
+
+def test_dynamic_lighting_reuses_the_precompute():
+    """Moving the light keeps the cache key (precompute reads no lights) and the old state shades the
+    new light within a bound (measured 0.062 at K = 32: this light's shadows are longer; bound 0.09,
+    x1.5)."""
+    scene, _, _, _ = _probe()
+    tech, state = _state("probe", azimuths=32)
+    moved = scene.with_spec(lights=[{"type": "directional", "direction": [0.7, -0.35, -0.6],
+                                     "irradiance": [3.0, 3.0, 3.0]}])
+    assert tech.precompute_inputs(moved) == tech.precompute_inputs(scene)
+    gb = sl.rasterize(moved, W, H)
+    ref = render_reference(moved, gb, spp=8)
+    uns = render_reference(moved.with_spec(shadows=False), gb, spp=8)
+    err = relmse(tech.shade(gb, moved, state), ref, gb.mask)
+    assert err < 0.09 and err < 0.3 * relmse(uns.radiance, ref, gb.mask)
+
+
+def test_single_and_batched_cameras_agree():
+    scene, gb, _, _ = _probe()
+    tech, state = _state("probe", azimuths=8)
+    both = tech.shade(gb, scene, state)
+    spec = probe_spec()
+    for b in range(2):
+        one = copy.deepcopy(spec)
+        one["cameras"] = [spec["cameras"][b]]
+        s1 = sl.load_scene(one)
+        img = tech.shade(sl.rasterize(s1, W, H), s1, state)[0]
+        assert torch.allclose(img, both[b], rtol=1e-6, atol=1e-7)
+
+
+def _oracle_shadow(tex, amplitude, uv, d_uvh, step):
+    """Brute force: march from (uv, A h(uv)) along the light (uv-height rate ``d_uvh`` [N, 3]) in steps
+    of ``step`` (uv) through the bump map's own bilinear heights; True where a height rises above the ray."""
+    h0 = amplitude * tex.sample(uv)[:, 0]
+    horiz = d_uvh[:, :2].norm(dim=-1, keepdim=True)
+    a = d_uvh[:, :2] / horiz
+    rise = d_uvh[:, 2] / horiz[:, 0]
+    shadow = torch.zeros(uv.shape[0], dtype=torch.bool)
+    t = step
+    while t < 1.5:
+        q = uv + t * a
+        inside = ((q >= 0) & (q <= 1)).all(-1)
+        hq = amplitude * tex.sample(q)[:, 0]
+        shadow |= inside & (hq > h0 + rise * t)
+        t += step
+    return shadow
+
+
+@pytest.mark.parametrize("key", ["horizon_map"])
+def test_bump_map_shadows_match_a_ray_march_oracle(key):
+    """Capability bump_mapping: on a flat plane with a height map the reference traces no height field,
+    so the technique's visibility is checked against a brute-force march of the map itself (half-texel
+    steps) at every pixel's uv under a 2.8-degree light (the map's bumps are 0.04 high on a side of
+    2: lower light casts no shadows), 14 % shadowed; measured agreement 99.2 %; bound 98 %."""
+    spec = yaml.safe_load((SCENES / "bump_plane.yaml").read_text())
+    spec["lights"] = [{"type": "directional", "direction": [-1.0, -0.05, 0.3], "irradiance": [2, 2, 2]}]
+    scene = sl.load_scene(spec, base_dir=SCENES)
+    tech = technique(key, azimuths=32, resolution=64)
+    assert tech.supports(scene) is None
+    state = tech.precompute(scene)
+    gb = sl.rasterize(scene, W, H)
+    px = gb.pixels()
+    hf = height_fields(scene)[0]
+    wi = -torch.tensor(spec["lights"][0]["direction"], dtype=torch.float64)
+    wi = (wi / wi.norm()).expand(px.count, 3)
+    az, s = light_local(hf, wi)
+    vis = horizon_visibility(state[f"horizon_{hf.obj}"], px.uv.to(torch.float64), az, s) > 0.5
+    d_local = torch.linalg.solve(hf.L, wi.T).T
+    d_uvh = torch.stack([d_local[:, 0] / hf.size, -d_local[:, 2] / hf.size, d_local[:, 1]], -1)
+    tex, amplitude = scene.objects[0].material.height_map
+    shadow = _oracle_shadow(tex, amplitude, px.uv.to(torch.float64), d_uvh, 0.5 / 128)
+    assert shadow.float().mean() > 0.05                          # the light is low enough to cast shadows
+    assert float((vis == ~shadow).float().mean()) >= 0.98
+    img = tech.shade(gb, scene, state)
+    assert torch.isfinite(img).all()
+
+
+def test_stress_inputs_stay_finite_and_float64_agrees():
+    """Grazing and below-horizon lights, grazing view, exponents 1 to 1e4, intensities 1e-6 to 1e6,
+    Cook-Torrance roughness 1e-3 and 1 under a light 0.006 degrees above the base plane."""
+    tech = technique("horizon_map", azimuths=8, resolution=16)
+    for exponent, intensity in ((1.0, 1e-6), (1e4, 1e6), (300.0, 1.0)):
+        spec = probe_spec()
+        spec["objects"][0]["material"]["exponent"] = exponent
+        spec["lights"] = [{"type": "directional", "direction": [1, 0, 0], "irradiance": [intensity] * 3},
+                          {"type": "directional", "direction": [0, 1, 0], "irradiance": [intensity] * 3},
+                          {"type": "point", "position": [0, 0.05, 3], "intensity": [intensity] * 3}]
+        spec["cameras"] = [{"position": [0, 0.12, 3]}, {"position": [0.1, 3, 0.0]}]
+        scene = sl.load_scene(spec)
+        state = tech.precompute(scene)
+        img = tech.shade(sl.rasterize(scene, 32, 24), scene, state)
+        assert torch.isfinite(img).all() and (img >= 0).all()
+        img64 = tech.shade(sl.rasterize(scene, 32, 24, dtype=torch.float64), scene, state)
+        assert img64.dtype == torch.float64
+        scale = img64.abs().max().clamp_min(1e-30)
+        assert float((img.double() - img64).abs().max() / scale) < 1e-4
+    for roughness in (1e-3, 1.0):                     # the exact BRDF is the scene's, whatever its model
+        spec = probe_spec()
+        spec["objects"][0]["material"] = {"type": "cook_torrance", "roughness": roughness}
+        spec["lights"] = [{"type": "directional", "direction": [1, -1e-4, 0], "irradiance": [1e6] * 3}]
+        scene = sl.load_scene(spec)
+        img = tech.shade(sl.rasterize(scene, 32, 24), scene, tech.precompute(scene))
+        assert torch.isfinite(img).all() and (img >= 0).all()
+
+
+def test_unsupported_scenes_and_bad_parameters_say_why():
+    tech = technique("horizon_map")
+    spheres = {"objects": [{"geometry": {"type": "sphere"}}],
+               "lights": [{"type": "point", "position": [2, 2, 2]}], "cameras": [{"position": [0, 0, 3]}]}
+    assert "heightfield" in tech.supports(sl.load_scene(spheres))
+    env = probe_spec()
+    env["lights"] = [{"type": "environment", "map": {"type": "constant"}}]
+    assert "environment" in tech.supports(sl.load_scene(env))
+    for bad in ({"azimuths": 0}, {"resolution": 1}, {"precision": "4bit"}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            technique("horizon_map", **bad)
+
+
+@pytest.mark.slow
+def test_convergence_in_azimuths_full_range_two_lights():
+    """K = 4 ... 64 under the probe's sun and a 20-degree sun from elsewhere: doubling never worse than
+    2 % (a pixel flipping at an edge), K = 64 below a third of K = 4 (measured at 96 x 72, 20 degrees:
+    0.537, 0.131, 0.104, 0.047 for K = 4 ... 32)."""
+    scene = _probe()[0]
+    for direction in ([-0.9, -0.3, 0.35], [0.7, -0.35, -0.6]):
+        s = scene.with_spec(lights=[{"type": "directional", "direction": direction, "irradiance": [3, 3, 3]}])
+        gb = sl.rasterize(s, W, H)
+        ref = render_reference(s, gb, spp=8)
+        errs = [relmse(_state("probe", azimuths=k)[0].shade(gb, s, _state("probe", azimuths=k)[1]), ref, gb.mask)
+                for k in (4, 8, 16, 32, 64)]
+        for a, b in zip(errs, errs[1:]):
+            assert b <= a * 1.02 + 1e-4, (direction, errs)
+        assert errs[-1] < errs[0] / 3, (direction, errs)
+
+
+def test_transformed_height_field():
+    """Rotated (10, 40, -5 degrees), scaled 1.3 and moved: the tangent-frame conversion follows the
+    object's transform (measured relMSE 0.0054 against 0.043 without shadows; bound a quarter of it)."""
+    spec = probe_spec()
+    spec["objects"][0]["transform"] = {"rotate_deg": [10, 40, -5], "scale": 1.3, "translate": [0.1, -0.2, 0.0]}
+    scene = sl.load_scene(spec)
+    gb = sl.rasterize(scene, W, H)
+    ref = render_reference(scene, gb, spp=8)
+    uns = render_reference(scene.with_spec(shadows=False), gb, spp=8)
+    tech = technique("horizon_map", azimuths=32)
+    err = relmse(tech.shade(gb, scene, tech.precompute(scene)), ref, gb.mask)
+    assert err < 0.25 * relmse(uns.radiance, ref, gb.mask)
