@@ -173,7 +173,8 @@ class GLRenderer:
         """Linear eye-space depth ``[H, W]`` float32 (0 where nothing is hit) from one camera pose.
 
         Perspective when ``yfov`` is given, orthographic with half-extents ``xmag``, ``ymag`` otherwise
-        (the light-space depth maps of ``shadow_map``).
+        (the light-space depth maps of ``shadow_map``). pyrender's orthographic camera ignores ``xmag``:
+        it uses ``width / height * ymag``, so pass the aspect you want through the image size.
         """
         with _lock:
             return self._depth(meshes, pose, width, height, znear, zfar, yfov, xmag, ymag)
@@ -190,7 +191,14 @@ class GLRenderer:
         r = self._depth_renderer
         r.viewport_width, r.viewport_height = width, height
         flags = pr.RenderFlags.OFFSCREEN | pr.RenderFlags.DEPTH_ONLY | pr.RenderFlags.SKIP_CULL_FACES
-        return np.array(r.render(scene, flags), dtype=np.float32)
+        d = np.array(r.render(scene, flags), dtype=np.float64)
+        if yfov is None:
+            # pyrender linearises every depth buffer with the perspective formula D = 2nf / (f + n - z(f - n)),
+            # z the NDC depth; an orthographic buffer is linear in eye depth, d = ((f - n) z + f + n) / 2,
+            # so undo pyrender's formula: d = n + f - n f / D.
+            hit = d > 0
+            d[hit] = znear + zfar - znear * zfar / d[hit]
+        return d.astype(np.float32)
 
 
     def forward_blinn_phong(self, objects: list[dict], point_lights: list[tuple], directional_lights: list[tuple],

@@ -1,0 +1,113 @@
+"""Reproduce §6.4.1's comparison: Williams' shadow maps [79] approach Crow's exact shadow volumes [14]
+as the map's resolution grows; PCF [Reeves 1987] softens the boundary's texel staircase.
+
+On the shadow probes (configs/scenes/shadow_probe_point.yaml: a cube map for the point light;
+shadow_probe_sun.yaml: a fitted orthographic map for the directional light), for map resolutions
+64..2048 and the filters ``nearest`` and ``pcf2`` (bilinear 2x2, as the hardware did), each at its
+best constant bias from a grid (0.003 .. 0.3 world units; the map itself does not depend on the bias
+or the filter, so it is rendered once per resolution), prints relMSE = mean((x - y)^2 / (y^2 + 0.01))
+against the shadowed reference (delta lights only: deterministic, its noise is 0), the fraction of
+misclassified pixels (lit-side foreground pixels whose visibility, thresholded at 1/2 for PCF, differs
+from the reference's own shadow ray), the precompute time (one run) and the median shading time
+(5 runs after a warm-up), beside ``shadow_volume``'s row.
+
+Run:  OMP_NUM_THREADS=1 .venv/bin/python scripts/repro_shadow_map_vs_volume.py [--size 96 72]
+      [--resolutions 64 128 256 512 1024 2048] [--scenes point sun]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from pathlib import Path
+
+import torch
+
+import shadelab as sl
+from shadelab.lights import incident
+from shadelab.rays import RayScene
+from shadelab.reference import render_reference
+from techniques.common import delta_lights
+from techniques.registry import technique
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENES = {"point": ROOT / "configs/scenes/shadow_probe_point.yaml", "sun": ROOT / "configs/scenes/shadow_probe_sun.yaml"}
+BIASES = (0.003, 0.01, 0.02, 0.05, 0.1, 0.3)
+
+
+def relmse(img, ref, mask) -> float:
+    x, y = img[mask].double(), ref.radiance[mask].double()
+    return float(((x - y) ** 2 / (y * y + 0.01) - ref.variance[mask].double() / (y * y + 0.01)).mean())
+
+
+def ray_visibility(scene, gb):
+    """The reference's shadow-ray visibility of the first light ``[N]`` and the pixels it decides
+    (lit side of the geometric normal and front-facing to the eye)."""
+    px = gb.pixels()
+    x, ng = px.position.double(), px.geometric_normal.double()
+    rs = RayScene([o.mesh for o in scene.objects])
+    eps = 2e-5 * rs.extent
+    wi, _, dist = incident(delta_lights(scene)[0], x)
+    vis = ~rs.occluded(x + eps * ng, wi, dist - 2 * eps)
+    decided = ((ng * wi).sum(-1) > 0) & ((ng * px.view.double()).sum(-1) > 0)
+    return vis, decided
+
+
+def timed_shade(tech, gb, scene, state, repeats: int = 5) -> tuple[torch.Tensor, float]:
+    img = tech.shade(gb, scene, state)                                   # warm-up
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        tech.shade(gb, scene, state)
+        times.append(time.perf_counter() - t)
+    return img, statistics.median(times)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--size", type=int, nargs=2, default=[96, 72], metavar=("W", "H"))
+    ap.add_argument("--resolutions", type=int, nargs="+", default=[64, 128, 256, 512, 1024, 2048])
+    ap.add_argument("--scenes", nargs="+", default=["point", "sun"], choices=sorted(SCENES))
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    w, h = args.size
+    for name in args.scenes:
+        scene = sl.load_scene(SCENES[name])
+        gb = sl.rasterize(scene, w, h)
+        ref = render_reference(scene, gb, spp=8, replicas=8, cache=False)
+        vis, decided = ray_visibility(scene, gb)
+        px = gb.pixels()
+        print(f"\n## {scene.name} ({w}x{h}, {scene.num_cameras} cameras, {px.count} foreground pixels, "
+              f"{int((~vis & decided).sum())} shadowed by the reference)\n")
+        print("| technique | resolution | filter | best bias | relMSE | misclassified | precompute s | shade s |")
+        print("|---|---:|---|---:|---:|---:|---:|---:|")
+        vol = technique("shadow_volume")
+        t = time.perf_counter()
+        st = vol.precompute(scene)
+        pre = time.perf_counter() - t
+        img, shade = timed_shade(vol, gb, scene, st)
+        mis = ((vol.counts(gb, st)[0] > 0) != ~vis) & decided
+        print(f"| shadow_volume | - | - | - | {relmse(img, ref, gb.mask):.3e} | {float(mis.float().mean()):.4%} "
+              f"| {pre:.3f} | {shade:.4f} |")
+        for res in args.resolutions:
+            t = time.perf_counter()
+            st = technique("shadow_map", resolution=res).precompute(scene)
+            pre = time.perf_counter() - t
+            for filt in ("nearest", "pcf2"):
+                best = None
+                for b in BIASES:
+                    tech = technique("shadow_map", resolution=res, filter=filt, bias=b)
+                    e = relmse(tech.shade(gb, scene, st), ref, gb.mask)
+                    if best is None or e < best[0]:
+                        best = (e, b, tech)
+                e, b, tech = best
+                _, shade = timed_shade(tech, gb, scene, st)
+                v = tech.visibility(st["lights"][0], px.position)
+                mis = ((v >= 0.5) != vis) & decided
+                print(f"| shadow_map | {res} | {filt} | {b:g} | {e:.3e} | {float(mis.float().mean()):.4%} "
+                      f"| {pre:.3f} | {shade:.4f} |")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,206 @@
+"""shadow_volume: exact hard shadows by depth-pass counting against extruded silhouette quads.
+
+Probe: configs/scenes/shadow_probe_point.yaml and shadow_probe_sun.yaml (teapot: open patches; sphere and
+torus knot: closed; ground plane: open). With delta lights the reference is exact (variance 0).
+"""
+
+import copy
+from pathlib import Path
+
+import pytest
+import torch
+
+import shadelab as sl
+from shadelab.reference import render_reference
+from techniques import shadow_volume as sv
+from techniques._shadow import segment_hits
+from techniques.registry import technique
+
+ROOT = Path(__file__).resolve().parents[2]
+POINT = ROOT / "configs/scenes/shadow_probe_point.yaml"
+SUN = ROOT / "configs/scenes/shadow_probe_sun.yaml"
+W, H = 48, 36
+
+_cache = {}
+
+
+def probe(path=POINT, w=W, h=H, dtype=torch.float32):
+    key = (str(path), w, h, dtype)
+    if key not in _cache:
+        scene = sl.load_scene(path)
+        gb = sl.rasterize(scene, w, h, dtype=dtype)
+        _cache[key] = (scene, gb, render_reference(scene, gb, spp=8, replicas=8))
+    return _cache[key]
+
+
+def relmse(img, ref, mask):
+    x, y = img[mask].double(), ref.radiance[mask].double()
+    return float(((x - y) ** 2 / (y * y + 0.01) - ref.variance[mask].double() / (y * y + 0.01)).mean())
+
+
+@pytest.mark.parametrize("path", [POINT, SUN], ids=["point", "sun"])
+def test_analytic_case_matches_the_shadowed_reference(path):
+    """No knob, no approximation: the image is the exact BRDF times exact visibility. Measured at 48x36
+    (both cameras): all but 0-2 pixels equal the reference to float32 rounding; the rest are the
+    reference's shadow rays slipping through cracks between the teapot's patches (its mesh is not
+    watertight) where the volumes, built from the triangles themselves, have none. Bound: 0.2 % of the
+    pixels differ by more than 1e-4 relative, relMSE < 1e-3 (measured <= 2e-4)."""
+    scene, gb, ref = probe(path)
+    tech = technique("shadow_volume")
+    assert tech.supports(scene) is None
+    img = tech.shade(gb, scene, tech.precompute(scene))
+    assert img.shape == (2, H, W, 3) and img.dtype == torch.float32
+    assert (img[~gb.mask] == 0).all()
+    x, y = img[gb.mask], ref.radiance[gb.mask]
+    off = ((x - y).abs() > 1e-4 * y.abs() + 1e-6).any(-1)
+    assert off.float().mean() < 2e-3, int(off.sum())
+    assert relmse(img, ref, gb.mask) < 1e-3
+    shadowed = (y.sum(-1) == 0) & (x.sum(-1) == 0)
+    assert shadowed.float().mean() > 0.03                     # there are shadows to get right
+
+
+def test_depth_pass_by_embree_equals_the_all_pairs_oracle():
+    """Embree's repeated casting (float32, restarted past each face) counts exactly what an independent
+    float64 test of every ray against every quad counts (measured: identical on every pixel)."""
+    scene, gb, _ = probe()
+    tech = technique("shadow_volume")
+    st = tech.precompute(scene)
+    fast, slow = tech.counts(gb, st)[0], tech.counts(gb, st, oracle=True)[0]
+    assert (fast != slow).float().mean() < 1e-3
+    assert (fast >= 0).all()
+
+
+def test_counts_equal_the_number_of_volumes_containing_the_point():
+    """The depth-pass count at a point is the number of triangles between it and the light (the
+    per-triangle volumes' definition): checked on points along the eye rays, not only at surfaces."""
+    scene, gb, _ = probe()
+    tech = technique("shadow_volume")
+    st = tech.precompute(scene)
+    entry = st["lights"][0]
+    o, d, dist = tech.rays(gb)
+    g = torch.Generator().manual_seed(0)
+    pick = torch.randperm(o.shape[0], generator=g)[:300]
+    frac = torch.rand(pick.numel(), generator=g, dtype=torch.float64) * 0.98
+    o, d, t = o[pick], d[pick], dist[pick] * frac
+    eyes = gb.camera_positions().double()
+    start = tech.eye_counts(st, entry, eyes)[gb.pixels().batch[pick]]
+    quads = sv.extrude(entry, 50.0)
+    got = sv.count_depth_pass(entry, quads, o, d, t, start, st["extent"])
+    pts = o + t[:, None] * d
+    want = segment_hits(pts, entry["target"][None].expand_as(pts), st["triangles"], directional=False)
+    assert (got == want).float().mean() > 0.99
+
+
+def test_eye_inside_a_shadow_volume_carmack():
+    """A camera standing in the shadow of a big sphere: its eye lies in volumes (count > 0), and only
+    the initial count makes the image right; with the count started at 0 every shadow would invert."""
+    spec = {"objects": [{"geometry": {"type": "sphere", "radius": 0.8, "subdivisions": 3},
+                         "transform": {"translate": [0, 2.0, 0]}, "material": {"type": "lambert", "kd": 0.5}},
+                        {"geometry": {"type": "sphere", "radius": 0.3, "subdivisions": 2},
+                         "transform": {"translate": [1.2, -0.2, -0.5]}, "material": {"type": "lambert", "kd": 0.7}},
+                        {"geometry": {"type": "plane", "size": 6}, "transform": {"translate": [0, -0.5, 0]},
+                         "material": {"type": "lambert", "kd": 0.6}}],
+            "lights": [{"type": "point", "position": [0, 4.0, 0], "intensity": [20, 20, 20]}],
+            "cameras": [{"position": [0.05, 0.4, 0.1], "look_at": [1.2, -0.5, -0.6], "fov_deg": 70}]}
+    scene = sl.load_scene(spec)
+    gb = sl.rasterize(scene, W, H)
+    ref = render_reference(scene, gb, spp=8)
+    tech = technique("shadow_volume")
+    st = tech.precompute(scene)
+    eye_count = tech.eye_counts(st, st["lights"][0], gb.camera_positions().double())
+    assert int(eye_count[0]) >= 1
+    img = tech.shade(gb, scene, st)
+    x, y = img[gb.mask], ref.radiance[gb.mask]
+    assert ((x - y).abs() > 1e-4 * y.abs() + 1e-6).any(-1).float().mean() < 2e-3
+    # the same rays counted from 0: wrong wherever the eye's volumes are not left again
+    o, d, dist = tech.rays(gb)
+    quads = sv.extrude(st["lights"][0], 30.0)
+    naive = sv.count_depth_pass(st["lights"][0], quads, o, d, dist - 1e-5 * st["extent"],
+                                torch.zeros(o.shape[0], dtype=torch.int64), st["extent"])
+    right = tech.counts(gb, st)[0]
+    assert ((naive > 0) != (right > 0)).float().mean() > 0.3
+
+
+def test_volumes_are_silhouette_edges_only():
+    """Interior edges cancel: a closed sphere's volume keeps only its contour edges (weight 2, the back
+    half nesting its own volume), far fewer than its edges; an open plane keeps its rim (weight 1)."""
+    spec = {"objects": [{"geometry": {"type": "sphere", "radius": 0.5, "subdivisions": 3}, "material": {"type": "lambert"}}],
+            "lights": [{"type": "directional", "direction": [0, -1, 0], "irradiance": [1, 1, 1]}],
+            "cameras": [{"position": [0, 0, 3]}]}
+    scene = sl.load_scene(spec)
+    st = technique("shadow_volume").precompute(scene)
+    e = st["lights"][0]
+    faces = scene.objects[0].mesh.num_faces
+    assert 0 < e["edges"] < 0.1 * 1.5 * faces
+    assert set(e["weight"].abs().unique().tolist()) == {2}
+    plane = copy.deepcopy(spec)
+    plane["objects"][0]["geometry"] = {"type": "plane", "size": 2, "subdivisions": 3}
+    ps = sl.load_scene(plane)
+    e = technique("shadow_volume").precompute(ps)["lights"][0]
+    assert set(e["weight"].abs().unique().tolist()) == {1}
+    n = round((ps.objects[0].mesh.num_faces / 2) ** 0.5)          # an n x n grid of quads, two triangles each
+    assert e["edges"] == 4 * n
+
+
+def test_single_and_batched_cameras_agree():
+    scene, gb, _ = probe()
+    tech = technique("shadow_volume")
+    st = tech.precompute(scene)
+    both = tech.shade(gb, scene, st)
+    for b in range(2):
+        spec = copy.deepcopy(scene.spec)
+        spec["cameras"] = [scene.spec["cameras"][b]]
+        s1 = sl.load_scene(spec)
+        one = tech.shade(sl.rasterize(s1, W, H), s1, st)[0]
+        assert torch.allclose(one, both[b], rtol=1e-6, atol=1e-7)
+
+
+def test_float32_and_float64_agree_and_stress_inputs_stay_finite():
+    spec = {"objects": [{"geometry": {"type": "teapot", "subdivisions": 1},
+                         "material": {"type": "blinn_phong", "kd": 0.3, "ks": 0.5, "exponent": 1e4}},
+                        {"geometry": {"type": "plane", "size": 4}, "transform": {"translate": [0, -0.49, 0]},
+                         "material": {"type": "ward", "kd": 0.2, "ks": 0.5, "alpha_x": 1e-3, "alpha_y": 1.0}}],
+            "cameras": [{"position": [0, -0.48, 3], "look_at": [0, -0.3, 0]}, {"position": [0, 2, 2.5]}]}
+    for lights in ([{"type": "point", "position": [0, -0.489, 2.5], "intensity": [1e6] * 3}],
+                   [{"type": "directional", "direction": [1, 1e-4, 0], "irradiance": [1e-6] * 3}],
+                   [{"type": "point", "position": [0.2, 2, 0.1], "intensity": [1, 1, 1]},
+                    {"type": "directional", "direction": [0, -1, 0], "irradiance": [1, 1, 1]}]):
+        s = copy.deepcopy(spec)
+        s["lights"] = lights
+        scene = sl.load_scene(s)
+        tech = technique("shadow_volume")
+        st = tech.precompute(scene)
+        a = tech.shade(sl.rasterize(scene, 32, 24), scene, st)
+        b = tech.shade(sl.rasterize(scene, 32, 24, dtype=torch.float64), scene, st)
+        assert a.dtype == torch.float32 and b.dtype == torch.float64
+        assert torch.isfinite(a).all() and torch.isfinite(b).all() and (a >= 0).all()
+        close = torch.isclose(a.double(), b, rtol=1e-4, atol=1e-6 * float(b.abs().max()) + 1e-30).all(-1)
+        assert close.float().mean() > 0.995
+
+
+def test_moving_the_light_changes_the_precompute_key_and_unsupported_scenes_say_why():
+    tech = technique("shadow_volume")
+    scene = sl.load_scene(POINT)
+    assert tech.capabilities == {"self_shadowing"} and tech.knob is None
+    moved = scene.with_spec(lights=[{"type": "point", "position": [-1, 3, 1], "intensity": [12, 12, 12]}])
+    assert tech.precompute_inputs(scene) != tech.precompute_inputs(moved)
+    env = copy.deepcopy(scene.spec)
+    env["lights"] = [{"type": "environment", "map": {"type": "constant"}}]
+    assert "environment" in tech.supports(sl.load_scene(env))
+    off = copy.deepcopy(scene.spec)
+    off["shadows"] = False
+    assert "shadows" in tech.supports(sl.load_scene(off))
+    with pytest.raises(ValueError, match="unknown parameter"):
+        technique("shadow_volume", resolution=4)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", [POINT, SUN], ids=["point", "sun"])
+def test_larger_probe_matches_the_reference(path):
+    """96x72, both cameras: measured relMSE 1.2e-4 (point) and 2e-15 (sun); 5 and 0 pixels off."""
+    scene, gb, ref = probe(path, 96, 72)
+    tech = technique("shadow_volume")
+    img = tech.shade(gb, scene, tech.precompute(scene))
+    x, y = img[gb.mask], ref.radiance[gb.mask]
+    assert ((x - y).abs() > 1e-4 * y.abs() + 1e-6).any(-1).float().mean() < 2e-3
+    assert relmse(img, ref, gb.mask) < 1e-3
