@@ -91,10 +91,15 @@ class TechniquePoint:
     params: dict
     instance: Any
     knob_value: Any = None
+    scenes: tuple[str, ...] | None = None     # the entry's `scenes:` restriction; None: every scene
 
     @property
     def params_json(self) -> str:
         return canonical_json(self.params)
+
+    def applies_to(self, scene_name: str) -> bool:
+        """Whether this point runs on the scene ``scene_name`` (no row at all where it does not)."""
+        return self.scenes is None or scene_name in self.scenes
 
 
 @dataclass
@@ -183,7 +188,10 @@ def _axes(spec: dict, ctx: Ctx) -> list[list[tuple[str, Any]]]:
     return [list(itertools.chain.from_iterable(p)) for p in itertools.product(*axes)] if axes else [[]]
 
 
-def _technique_points(entries: list, ctx: Ctx) -> list[TechniquePoint]:
+def _technique_points(entries: list, ctx: Ctx, scene_names: list[str]) -> list[TechniquePoint]:
+    """Technique entries expanded along their ``{sweep: [...]}`` parameters. An entry's optional
+    ``scenes: [names]`` restricts it to those scenes of the experiment (a sweep file that runs each
+    technique on the scenes that suit it, without a skipped row for every other pairing)."""
     from techniques.registry import get_class
 
     out: list[TechniquePoint] = []
@@ -199,8 +207,18 @@ def _technique_points(entries: list, ctx: Ctx) -> list[TechniquePoint]:
         fields = {f.name for f in dataclasses.fields(cls.Params)}
         swept: dict[str, list] = {}
         fixed: dict[str, Any] = {}
+        only = None
+        if "scenes" in entry:
+            only = entry["scenes"]
+            if not isinstance(only, list) or not only or not all(isinstance(n, str) for n in only):
+                raise c.key("scenes").fail("expected a non-empty list of scene names")
+            for j, n in enumerate(only):
+                if n not in scene_names:
+                    raise c.key("scenes").key(j).fail(f"unknown scene {n!r}; the experiment's scenes: "
+                                                      f"{', '.join(scene_names)}")
+            only = tuple(only)
         for name, value in entry.items():
-            if name == "type":
+            if name in ("type", "scenes"):
                 continue
             if name not in fields:
                 raise c.key(name).fail(f"unknown parameter of {key!r}; known: {', '.join(sorted(fields)) or '(none)'}")
@@ -220,7 +238,7 @@ def _technique_points(entries: list, ctx: Ctx) -> list[TechniquePoint]:
                 raise (c.key(bad) if bad else c).fail(str(exc)) from None
             resolved = inst.param_dict()
             knob = resolved.get(cls.knob) if cls.knob else None
-            out.append(TechniquePoint(len(out), key, resolved, inst, knob))
+            out.append(TechniquePoint(len(out), key, resolved, inst, knob, only))
     return out
 
 
@@ -243,7 +261,7 @@ def load_experiment(source: str | Path | dict, out_dir: str | Path | None = None
     for i, m in enumerate(names):
         if m not in known:
             raise ctx.key("metrics").key(i).fail(f"unknown metric {m!r}; known: {', '.join(known)}")
-    techniques = _technique_points(list(spec["techniques"]), ctx)
+    techniques = _technique_points(list(spec["techniques"]), ctx, [str(n) for n in scenes])
 
     scene_points: list[ScenePoint] = []
     seen: set[tuple[str, str]] = set()

@@ -199,6 +199,8 @@ def _run_scene_point(exp: Experiment, sp: ScenePoint, resume: bool) -> dict:
     lock = _TimingLock(exp.out_dir / ".timing.lock")
     pending = []
     for tp in exp.technique_points:
+        if not tp.applies_to(sp.name):
+            continue
         key = row_key(sp.name, sp.params_json, tp.key, tp.params_json)
         if resume and (rows_dir / f"{key}.json").is_file():
             continue
@@ -271,7 +273,7 @@ def _job(args: tuple) -> dict:
 def _collect(exp: Experiment) -> list[dict]:
     rows = []
     wanted = {row_key(sp.name, sp.params_json, tp.key, tp.params_json)
-              for sp in exp.scene_points for tp in exp.technique_points}
+              for sp in exp.scene_points for tp in exp.technique_points if tp.applies_to(sp.name)}
     for p in sorted((exp.out_dir / "rows").glob("*.json")):
         if p.stem in wanted:
             rows.append(json.loads(p.read_text()))

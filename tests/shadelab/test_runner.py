@@ -91,6 +91,16 @@ def test_three_scenes_by_two_techniques_give_the_expected_rows(tmp_path):
     assert res.stats["rows"] == 8 and res.stats["skipped"] == 1
 
 
+def test_a_technique_entry_restricted_to_some_scenes_has_rows_there_only(tmp_path):
+    doc = _experiment(techniques=[{"type": "phong_per_pixel", "scenes": ["b"]},
+                                  {"type": "test_unlit", "gain": {"sweep": [1.0, 0.5]}, "scenes": ["a", "c"]}])
+    res = run_experiment(doc, out_dir=tmp_path, workers=1, progress=False)
+    got = [(r["scene"], r["technique"], json.loads(r["params"]).get("gain")) for r in _rows(tmp_path / "results.csv")]
+    assert got == [("a", "test_unlit", 1.0), ("a", "test_unlit", 0.5), ("b", "phong_per_pixel", None),
+                   ("c", "test_unlit", 1.0), ("c", "test_unlit", 0.5)]
+    assert res.stats["skipped"] == 0 and all(json.loads(r["params"]).get("scenes") is None for r in res.rows)
+
+
 def test_second_run_hits_every_cache_entry(tmp_path, monkeypatch):
     monkeypatch.setenv("SHADELAB_CACHE", str(tmp_path / "cache"))
     first = run_experiment(_experiment(), out_dir=tmp_path / "1", workers=1, progress=False)
@@ -162,6 +172,8 @@ def test_scene_sweeps_by_grid_and_zip(tmp_path):
     ({"zip": {"scenes.a.objects.0.material.exponent": [1, 2], "scenes.b.objects.0.material.exponent": [3]}}, "zip",
      "equal length"),
     ({"colour": "red"}, "colour", "unknown key"),
+    ({"techniques": [{"type": "test_unlit", "scenes": ["a", "z"]}]}, "techniques[0].scenes[1]", "unknown scene 'z'"),
+    ({"techniques": [{"type": "test_unlit", "scenes": "a"}]}, "techniques[0].scenes", "list of scene names"),
 ])
 def test_malformed_experiments_give_one_message_and_write_nothing(tmp_path, change, field, words):
     out = tmp_path / "out"
