@@ -64,3 +64,19 @@ def test_stress_inputs_stay_finite():
         scene = sl.load_scene(spec)
         img = technique("phong_per_pixel").shade(sl.rasterize(scene, 32, 24), scene, {})
         assert torch.isfinite(img).all() and (img >= 0).all()
+
+
+def test_moving_the_light_or_the_object_needs_no_new_precompute():
+    """Figure 11 claims dynamic lighting and dynamic objects: the precompute reads no scene part, so its
+    cache key survives a moved light and a moved object, and the image stays exact."""
+    tech = technique("phong_per_pixel")
+    moved = copy.deepcopy(SCENE)
+    moved["lights"][0]["position"] = [-1.5, 2.0, 2.5]
+    moved["objects"][0]["transform"] = {"translate": [0.2, 0.1, -0.3], "rotate_deg": [0, 30, 0]}
+    a, b = sl.load_scene(SCENE), sl.load_scene(moved)
+    assert tech.precompute_inputs(a) == tech.precompute_inputs(b)
+    gb = sl.rasterize(b, 40, 30)
+    img = tech.shade(gb, b, tech.precompute(a))
+    ref = render_reference(b, gb, spp=8, cache=False)
+    fg = gb.mask
+    assert ((img[fg] - ref.radiance[fg]).abs() / ref.radiance[fg].abs().clamp_min(1e-3)).max() < 1e-4
