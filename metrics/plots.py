@@ -113,30 +113,47 @@ def knob_order(rows: Sequence[Mapping[str, Any]], knob_key: str | None = None,
 
 
 def curve_names(rows: Sequence[Mapping[str, Any]], group_key: str = "technique",
-                knob_label_key: str | None = "params", knob_name_key: str = "knob") -> list[str]:
-    """The curve each row belongs to: its ``group_key`` value, split by its parameters other than the knob.
+                knob_label_key: str | None = "params", knob_name_key: str = "knob",
+                entry_key: str = "entry") -> list[str]:
+    """The curve each row belongs to: its ``group_key`` value (and experiment entry), split by its
+    parameters other than the knob.
 
-    A technique swept along its knob and along another parameter (``precision``, a reparameterisation)
-    draws one curve per value of the other parameter, named e.g. ``"heidrich_seidel_ct (precision=8bit)"``;
-    only parameters that vary within the group appear in the name. ``row[knob_name_key]`` names the
-    knob parameter (results.csv's ``knob`` column); without it every parameter counts as the knob (one
-    curve per group).
+    Rows group by ``group_key`` and, where present, ``row[entry_key]`` (the technique entry of the
+    experiment file that produced them). A group whose knob (``row[knob_name_key]`` names it, as
+    results.csv's ``knob`` column) varies is split into one curve per value of its other varying
+    parameters, named e.g. ``"heidrich_seidel_ct (precision=8bit)"``; a group whose knob is fixed (an
+    entry sweeping another parameter, such as a shadow map's bias) is one curve along what varies.
+    Without a knob name every parameter counts as the knob (one curve per group).
     """
-    groups: dict[str, list[int]] = {}
+    groups: dict[tuple, list[int]] = {}
     for i, r in enumerate(rows):
-        groups.setdefault(str(r.get(group_key, "")), []).append(i)
-    names = [""] * len(rows)
-    for group, members in groups.items():
-        others = []
+        groups.setdefault((str(r.get(group_key, "")), str(r.get(entry_key, ""))), []).append(i)
+
+    def dumps(v: Any) -> str:
+        return json.dumps(v, sort_keys=True, default=str)
+
+    info = {}                                   # group -> (split?, varying keys, fixed params, others)
+    for g, members in groups.items():
+        knobs, others = [], []
         for i in members:
             knob = rows[i].get(knob_name_key)
             params = _params(rows[i], knob_label_key) if knob not in (None, "") else {}
+            knobs.append(dumps(params.get(knob)))
             others.append({k: v for k, v in params.items() if k != knob})
         keys = sorted({k for o in others for k in o})
-        varying = [k for k in keys if len({json.dumps(o.get(k), sort_keys=True, default=str) for o in others}) > 1]
+        varying = [k for k in keys if len({dumps(o.get(k)) for o in others}) > 1]
+        fixed = {k: others[0].get(k) for k in keys if k not in varying}
+        info[g] = (len(set(knobs)) > 1, varying, fixed, others)
+    names = [""] * len(rows)
+    for g, members in groups.items():
+        split, varying, fixed, others = info[g]
+        siblings = [info[h] for h in groups if h[0] == g[0] and h != g]
+        # the fixed settings that tell this entry from the technique's other entries
+        apart = [k for k in fixed if any(k in sib[1] or dumps(sib[2].get(k)) != dumps(fixed[k]) for sib in siblings)]
         for i, o in zip(members, others):
-            extra = ", ".join(f"{k}={o.get(k)}" for k in varying)
-            names[i] = f"{group} ({extra})" if extra else group
+            parts = [f"{k}={o.get(k)}" for k in varying] if split else [f"{k} swept" for k in varying if siblings]
+            parts += [f"{k}={fixed[k]}" for k in apart]
+            names[i] = f"{g[0]} ({', '.join(parts)})" if parts else g[0]
     return names
 
 

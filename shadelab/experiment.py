@@ -92,6 +92,7 @@ class TechniquePoint:
     instance: Any
     knob_value: Any = None
     scenes: tuple[str, ...] | None = None     # the entry's `scenes:` restriction; None: every scene
+    entry: int = 0                            # the index of its entry in the experiment's `techniques`
 
     @property
     def params_json(self) -> str:
@@ -238,7 +239,7 @@ def _technique_points(entries: list, ctx: Ctx, scene_names: list[str]) -> list[T
                 raise (c.key(bad) if bad else c).fail(str(exc)) from None
             resolved = inst.param_dict()
             knob = resolved.get(cls.knob) if cls.knob else None
-            out.append(TechniquePoint(len(out), key, resolved, inst, knob, only))
+            out.append(TechniquePoint(len(out), key, resolved, inst, knob, only, i))
     return out
 
 

@@ -45,7 +45,7 @@ __all__ = ["run_experiment", "RunResult", "COLUMNS", "row_key"]
 COLUMNS = ("scene", "scene_params", "technique", "params", "rmse", "relmse", "mae", "max_abs", "bias",
            "psnr", "ssim", "flip", "ldr_flip", "ref_noise", "precompute_s", "shade_s", "peak_mem_mb",
            "status", "reason", "knob", "knob_value", "noise_dominated", "shade_mpix_s", "pixels",
-           "width", "height", "cameras", "threads", "ref_spp", "precompute_cached", "image")
+           "width", "height", "cameras", "threads", "ref_spp", "precompute_cached", "image", "entry")
 MARKDOWN_COLUMNS = ("scene", "scene_params", "technique", "params", "relmse", "rmse", "flip", "ssim",
                     "ref_noise", "precompute_s", "shade_s", "status", "reason")
 
@@ -172,6 +172,7 @@ def _base_row(exp: Experiment, sp: ScenePoint, tp: TechniquePoint) -> dict:
     cls = type(tp.instance)
     return {"scene": sp.name, "scene_params": sp.params_json, "technique": tp.key, "params": tp.params_json,
             "knob": cls.knob or "", "knob_value": tp.knob_value if tp.knob_value is not None else "",
+            "entry": tp.entry,
             "width": sp.width, "height": sp.height, "cameras": sp.scene.num_cameras,
             "threads": int(exp.timing["threads"]), "ref_spp": int(exp.reference["spp"]),
             "order": [sp.index, tp.index]}

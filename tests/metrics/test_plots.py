@@ -98,3 +98,17 @@ def test_a_technique_swept_along_two_parameters_draws_one_curve_per_non_knob_val
     fixed = [dict(r, params=json.dumps({"resolution": json.loads(r["params"])["resolution"], "precision": "fp16"}))
              for r in rows[:4]]
     assert metrics.curve_names(fixed) == ["tables"] * 4          # a parameter that never varies is not named
+
+
+def test_entries_of_one_technique_are_told_apart_and_a_fixed_knob_entry_is_one_curve():
+    """Two resolution sweeps that differ in a fixed filter are two curves; an entry that holds the knob
+    fixed and sweeps the bias is one curve along the bias, not one point per bias."""
+    rows = []
+    for entry, filt in ((0, "nearest"), (1, "pcf2")):
+        rows += [{"technique": "sm", "knob": "resolution", "entry": entry,
+                  "params": json.dumps({"resolution": r, "filter": filt, "bias": 0.05})} for r in (64, 256)]
+    rows += [{"technique": "sm", "knob": "resolution", "entry": 2,
+              "params": json.dumps({"resolution": 512, "filter": "pcf2", "bias": b})} for b in (0.0, 0.1)]
+    names = metrics.curve_names(rows)
+    assert names == ["sm (bias=0.05, filter=nearest)"] * 2 + ["sm (bias=0.05, filter=pcf2)"] * 2 \
+        + ["sm (bias swept, filter=pcf2)"] * 2
