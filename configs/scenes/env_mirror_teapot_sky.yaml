@@ -1,0 +1,17 @@
+# Group "envspec" probe (survey §7.3.1): a mirror teapot under sun and sky. shadows: false (the
+# techniques claim no self-occlusion); env_mirror_teapot_sky_shadowed is the same scene with shadows,
+# where the spout and handle see the body in the reference and the sky in env_specular.
+name: env_mirror_teapot_sky
+objects:
+  - name: teapot
+    geometry: {type: teapot, subdivisions: 3}
+    material: {type: mirror, ks: [0.9, 0.85, 0.8]}
+lights:
+  - type: environment
+    map: {type: sky, sun_elevation_deg: 30, sun_azimuth_deg: 40, sun_radius_deg: 3,
+          sun_radiance: [300, 290, 260], turbidity: 3, resolution: [512, 256]}
+    rotate_deg: 20
+cameras:
+  - {position: [0, 1.0, 3.0], look_at: [0, 0.1, 0], fov_deg: 40}
+  - {position: [2.6, 0.6, 1.6], look_at: [0, 0.1, 0], fov_deg: 40}
+shadows: false
