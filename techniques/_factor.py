@@ -25,7 +25,7 @@ import torch
 from shadelab import brdf as brdf_module
 from shadelab.lights import incident
 
-from .common import delta_lights, has_environment, pixel_frame
+from .common import delta_light_reason, delta_lights, pixel_frame
 from shadelab.shading import lit_side
 
 __all__ = ["texel_centres", "texel_directions", "texel_solid_angle", "to_parabolic", "from_parabolic",
@@ -180,11 +180,7 @@ def homogeneous_reason(scene) -> str | None:
 
 
 def lights_reason(scene) -> str | None:
-    if has_environment(scene):
-        return "point and directional lights only; the scene has an environment light"
-    if not delta_lights(scene):
-        return "needs a point or directional light"
-    return None
+    return delta_light_reason(scene)
 
 
 def material_models(scene) -> list[tuple[str, object]]:

@@ -13,7 +13,7 @@ import torch
 
 from shadelab.lights import DirectionalLight, PointLight
 
-from .common import delta_lights, has_environment
+from .common import delta_light_reason
 
 F64 = torch.float64
 
@@ -22,10 +22,9 @@ __all__ = ["shadow_support", "world_triangles", "world_meshes", "segment_hits", 
 
 def shadow_support(scene) -> str | None:
     """None if a shadow technique can serve ``scene``, else the reason."""
-    if has_environment(scene):
-        return "point and directional lights only; the scene has an environment light"
-    if not delta_lights(scene):
-        return "needs a point or directional light"
+    reason = delta_light_reason(scene)
+    if reason:
+        return reason
     if not scene.shadows:
         return "the scene asks for no shadows (shadows: false); a shadow technique is scored with them"
     return None

@@ -53,7 +53,7 @@ from shadelab.surface import tangent_frame
 from shadelab.texture import ImageTexture
 
 from ._sbrdf import texel_bump_matrices, texel_centres
-from .common import delta_lights, eval_scene_brdf, has_environment, models_of, object_groups
+from .common import delta_light_reason, delta_lights, eval_scene_brdf, model_reason, object_groups
 from .registry import Technique, register
 
 ENCODINGS = ("rgb8", "float")
@@ -111,13 +111,12 @@ class BumpBlinnPhong(Technique):
     needs = ("position", "geometric_normal", "normal", "uv", "view")
 
     def supports(self, scene) -> str | None:
-        others = models_of(scene) - {"blinn_phong"}
-        if others:
-            return f"needs blinn_phong materials; the scene has {', '.join(sorted(others))}"
-        if has_environment(scene):
-            return "point and directional lights only; the scene has an environment light"
-        if not delta_lights(scene):
-            return "needs a point or directional light"
+        reason = model_reason(scene, {"blinn_phong"})
+        if reason:
+            return reason
+        reason = delta_light_reason(scene)
+        if reason:
+            return reason
         for o in scene.objects:
             if o.material.has_bump and o.mesh.uvs is None:
                 return f"object {o.name!r} has a bump map but no texture coordinates"

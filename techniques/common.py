@@ -14,7 +14,7 @@ from shadelab.lights import EnvironmentLight, incident, scene_lights
 from shadelab.shading import Frame, lit_side, shading_frame
 
 __all__ = ["pixel_frame", "object_groups", "eval_scene_brdf", "delta_lights", "direct_delta",
-           "has_environment", "models_of"]
+           "has_environment", "models_of", "model_reason", "delta_light_reason"]
 
 
 def pixel_frame(px) -> Frame:
@@ -50,6 +50,25 @@ def has_environment(scene) -> bool:
 
 def models_of(scene) -> set[str]:
     return {o.material.model for o in scene.objects}
+
+
+def model_reason(scene, allowed, label: str | None = None) -> str | None:
+    """None if every object's material model is in ``allowed``, else the reason a technique gives:
+    ``"needs {label} materials; the scene has {the others}"`` (label defaults to the allowed keys)."""
+    others = models_of(scene) - set(allowed)
+    if not others:
+        return None
+    return f"needs {label or ' or '.join(sorted(allowed))} materials; the scene has {', '.join(sorted(others))}"
+
+
+def delta_light_reason(scene) -> str | None:
+    """None if the scene is lit by point or directional lights alone (at least one), else why not: the
+    supports() rule of every local-illumination technique (survey §6, Eq. 8)."""
+    if has_environment(scene):
+        return "point and directional lights only; the scene has an environment light"
+    if not delta_lights(scene):
+        return "needs a point or directional light"
+    return None
 
 
 def direct_delta(gb, scene, visibility=None) -> torch.Tensor:

@@ -32,7 +32,7 @@ from shadelab.lights import incident
 from shadelab.shading import lit_side
 
 from . import _tables as T
-from .common import delta_lights, has_environment, models_of, object_groups, pixel_frame
+from .common import delta_light_reason, delta_lights, model_reason, object_groups, pixel_frame
 from .registry import Technique, register
 
 
@@ -65,17 +65,13 @@ class HeidrichSeidelBanks(Technique):
             T.check_precision("precision", self.precision)
 
     def supports(self, scene) -> str | None:
-        others = models_of(scene) - {"banks"}
-        if others:
-            return f"needs banks materials; the scene has {', '.join(sorted(others))}"
+        reason = model_reason(scene, {"banks"})
+        if reason:
+            return reason
         for o in scene.objects:
             if o.material.is_textured:
                 return f"needs homogeneous materials (one table per exponent); object {o.name!r} is textured"
-        if has_environment(scene):
-            return "point and directional lights only; the scene has an environment light"
-        if not delta_lights(scene):
-            return "needs a point or directional light"
-        return None
+        return delta_light_reason(scene)
 
     def precompute(self, scene) -> dict:
         """Per object: ``{"table": [R, R, 2] on (l.t, v.t) in [-1, 1]^2}``."""

@@ -45,7 +45,7 @@ from shadelab.lights import incident
 from shadelab.shading import lit_side
 
 from . import _tables as T
-from .common import delta_lights, has_environment, models_of, object_groups, pixel_frame
+from .common import delta_light_reason, delta_lights, model_reason, object_groups, pixel_frame
 from .registry import Technique, register
 
 D_PARAMS = ("sqrt", "theta", "cos")
@@ -128,18 +128,14 @@ class HeidrichSeidelCT(Technique):
                 raise ValueError(f"d_param: must be one of {', '.join(D_PARAMS)}, got {self.d_param!r}")
 
     def supports(self, scene) -> str | None:
-        others = models_of(scene) - {"cook_torrance"}
-        if others:
-            return f"needs cook_torrance materials; the scene has {', '.join(sorted(others))}"
+        reason = model_reason(scene, {"cook_torrance"})
+        if reason:
+            return reason
         for o in scene.objects:
             if o.material.is_textured:
                 return (f"needs homogeneous materials (one table pair per material); object {o.name!r} has "
                         f"textured parameters")
-        if has_environment(scene):
-            return "point and directional lights only; the scene has an environment light"
-        if not delta_lights(scene):
-            return "needs a point or directional light"
-        return None
+        return delta_light_reason(scene)
 
     def precompute(self, scene) -> dict:
         """Per object: ``{"fd": table [R, R, 3], "g": table [R, R]}`` (see :func:`build_tables`)."""

@@ -43,7 +43,7 @@ from shadelab.shading import lit_side
 from shadelab.texture import CheckerTexture, ConstantTexture, ImageTexture
 
 from . import _tables as T
-from .common import delta_lights, has_environment, models_of, object_groups, pixel_frame
+from .common import delta_light_reason, delta_lights, model_reason, object_groups, pixel_frame
 from .registry import Technique, register
 
 MODELS = ("ashikhmin_shirley", "ward", "lafortune", "lambert")
@@ -190,15 +190,7 @@ class KautzSeidelSV(Technique):
             T.check_precision("precision", self.precision)
 
     def supports(self, scene) -> str | None:
-        others = models_of(scene) - set(MODELS)
-        if others:
-            return (f"needs ashikhmin_shirley, ward or lafortune materials; the scene has "
-                    f"{', '.join(sorted(others))}")
-        if has_environment(scene):
-            return "point and directional lights only; the scene has an environment light"
-        if not delta_lights(scene):
-            return "needs a point or directional light"
-        return None
+        return model_reason(scene, MODELS, 'ashikhmin_shirley, ward or lafortune') or delta_light_reason(scene)
 
     def precompute(self, scene) -> dict:
         """``{"tables": {"exp": 1D [R], "pow_as"/"pow_laf": 2D [R, R]}}`` (ranges from the scene's materials)."""

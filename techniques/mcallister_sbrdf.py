@@ -43,7 +43,7 @@ from shadelab.shading import lit_side
 from shadelab.texture import ImageTexture, Texture
 
 from ._sbrdf import fit_directions, fit_lafortune, texel_centres
-from .common import delta_lights, has_environment, pixel_frame
+from .common import delta_light_reason, delta_lights, pixel_frame
 from .registry import Technique, register
 
 PROCEDURAL_RESOLUTION = 64
@@ -137,11 +137,7 @@ class McAllisterSBRDF(Technique):
         for o in scene.objects:
             if brdf_module.get(o.material.model).is_delta:
                 return f"needs non-delta materials to fit lobes to; object {o.name!r} is {o.material.model}"
-        if has_environment(scene):
-            return "point and directional lights only; the scene has an environment light"
-        if not delta_lights(scene):
-            return "needs a point or directional light"
-        return None
+        return delta_light_reason(scene)
 
     def precompute(self, scene) -> dict:
         """``{"objects": {index (str): SBRDF textures (see :func:`fit_object`)}, "fit_error": per object}``."""

@@ -25,7 +25,7 @@ triangle, e.g. a Lambertian (ks = 0) plane under a directional light (constant s
 from __future__ import annotations
 
 from ._vertex import front_facing_pixels, interpolate_per_camera, vertex_direct
-from .common import delta_lights, has_environment, models_of
+from .common import delta_light_reason, model_reason
 from .registry import Technique, register
 
 
@@ -38,14 +38,7 @@ class OpenGLGouraud(Technique):
     needs = ("geometric_normal", "view")
 
     def supports(self, scene) -> str | None:
-        others = models_of(scene) - {"blinn_phong"}
-        if others:
-            return f"needs blinn_phong materials; the scene has {', '.join(sorted(others))}"
-        if has_environment(scene):
-            return "point and directional lights only; the scene has an environment light"
-        if not delta_lights(scene):
-            return "needs a point or directional light"
-        return None
+        return model_reason(scene, {"blinn_phong"}) or delta_light_reason(scene)
 
     def shade(self, gbuffer, scene, state):
         """``gbuffer`` of B cameras -> ``[B, H, W, 3]`` radiance in the G-buffer's dtype (0 on the

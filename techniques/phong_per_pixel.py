@@ -10,7 +10,7 @@ no shadows (Figure 11 claims none).
 
 from __future__ import annotations
 
-from .common import delta_lights, direct_delta, has_environment, models_of
+from .common import delta_light_reason, direct_delta, model_reason
 from .registry import Technique, register
 
 
@@ -23,14 +23,7 @@ class PhongPerPixel(Technique):
     needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
 
     def supports(self, scene) -> str | None:
-        others = models_of(scene) - {"blinn_phong"}
-        if others:
-            return f"needs blinn_phong materials; the scene has {', '.join(sorted(others))}"
-        if has_environment(scene):
-            return "point and directional lights only; the scene has an environment light"
-        if not delta_lights(scene):
-            return "needs a point or directional light"
-        return None
+        return model_reason(scene, {"blinn_phong"}) or delta_light_reason(scene)
 
     def shade(self, gbuffer, scene, state):
         px = gbuffer.pixels()

@@ -25,7 +25,7 @@ import torch
 from shadelab import brdf as brdf_module
 
 from ._vertex import front_facing_pixels, interpolate_per_camera, vertex_direct, vertex_surface
-from .common import delta_lights, has_environment
+from .common import delta_light_reason
 from .registry import Technique, register
 
 
@@ -38,10 +38,9 @@ class VertexAnalytic(Technique):
     needs = ("geometric_normal", "view")
 
     def supports(self, scene) -> str | None:
-        if has_environment(scene):
-            return "point and directional lights only; the scene has an environment light"
-        if not delta_lights(scene):
-            return "needs a point or directional light"
+        reason = delta_light_reason(scene)
+        if reason:
+            return reason
         vs = None
         for k, obj in enumerate(scene.objects):
             mat = obj.material

@@ -40,7 +40,7 @@ import torch
 from shadelab.rays import RayScene
 
 from ._vertex import front_facing_pixels, interpolate_per_camera, vertex_direct, vertex_surface
-from .common import delta_lights, has_environment, models_of
+from .common import delta_light_reason, models_of
 from .registry import Technique, register
 
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
@@ -102,10 +102,9 @@ class VertexInterreflection(Technique):
         others = models_of(scene) - {"lambert"}
         if others:
             return f"needs lambert materials (the gather takes L_d as view-independent); the scene has {', '.join(sorted(others))}"
-        if has_environment(scene):
-            return "point and directional lights only; the scene has an environment light"
-        if not delta_lights(scene):
-            return "needs a point or directional light"
+        reason = delta_light_reason(scene)
+        if reason:
+            return reason
         if int(scene.bounces) < 1:
             return "the scene asks for no interreflections (bounces: 0); this technique adds one bounce"
         if any(o.material.has_bump for o in scene.objects):
