@@ -1,0 +1,152 @@
+"""env_phong: Phong environment maps (survey §7.3.3, Heidrich and Seidel [29], Miller and Hoffman [54];
+Eq. 19-23), with the diffuse (irradiance) map of §7.3.2 (Eq. 18).
+
+Precompute (reads materials and lights): for every distinct exponent N of the scene's ``phong`` /
+``phong_fresnel`` materials one prefiltered map of the normalised Phong lobe,
+
+    Q_N(r) = integral over the lobe's hemisphere r.l > 0 of (N+1)/(2 pi) (r.l)^N L_in(l) dl   (Eq. 22),
+
+and one irradiance map E(n) = integral over n.l > 0 of (n.l) L_in(l) dl (Eq. 18), each in the
+parameterisation ``parameterization`` (default ``paraboloid``, the dual paraboloid of [29]; also
+``latlong``, ``cube``, ``sphere``) at ``resolution`` R (a 2R x R lat-long, R x R cube faces, an R x R
+sphere map, two R x R paraboloid images), prefiltered by :mod:`techniques._prefilter` (downsampled
+solid-angle-correct copy of the map, sums restricted to the lobe's support cone; see there).
+
+Per frame, per foreground pixel (batched, the hemisphere rule's normal n, the view v, the mirrored
+view r_v = 2 (n.v) n - v, both maps looked up bilinearly in the G-buffer's dtype):
+
+- ``variant: plain`` (``phong`` materials, DESIGN.md's Eq. 19 with its lobe normalised):
+  L = k_d/pi E(n) + k_s Q_N(r_v)                                          (Eq. 21-22)
+- ``variant: fresnel`` (``phong_fresnel`` materials, Eq. 23's mix, Schlick F of n.v with ``f0``):
+  L = (1 - F(n.v)) k_d/pi E(n) + F(n.v) k_s Q_N(r_v)                      (Eq. 23)
+
+``lambert`` objects are served by the diffuse map alone in both variants. Point and directional
+lights, if the scene has any beside its environment, are added exactly (:func:`direct_delta`). No
+shadows: the precompute ignores geometry (Figure 11: certain isotropic only).
+
+Exactness. The Eq. 20 -> 21 step is exact for this model (the 1/(n.l) of Eq. 19 cancels the cosine);
+Eq. 22 is not: the map integrates over the lobe's own hemisphere r.l > 0, the model (and the
+reference) over the surface's, n.l > 0 (and n_g.l > 0). So the technique over-estimates the glossy
+term by the lobe's share below the horizon: under uniform light it returns k_s where the truth is
+k_s A(theta_v), A = 0.959, 0.803, 0.612 at theta_v = 60, 75, 85 degrees for N = 10 (the test measures
+this per pixel). The diffuse map is exact up to its resolution (and to the n_g.l > 0 clause). Beyond
+that, the error is the map's resolution and the bilinear reading (the ``resolution`` knob) and the
+prefilter's source quadrature (about 1e-3 relative).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from shadelab.brdf.base import schlick
+from shadelab.shading import front_facing
+
+from . import _envlobe as EL
+from . import _prefilter as PF
+from .common import delta_lights, direct_delta, models_of, object_groups, pixel_frame
+from .registry import Technique, register
+
+VARIANTS = {"plain": "phong", "fresnel": "phong_fresnel"}
+
+
+@dataclass(frozen=True)
+class Params:
+    """``resolution``: map size per side (R >= 2); ``variant``: ``plain`` or ``fresnel``;
+    ``parameterization``: ``latlong``, ``cube``, ``sphere``, ``paraboloid``."""
+
+    resolution: int = 32
+    variant: str = "plain"
+    parameterization: str = "paraboloid"
+
+    def validate(self) -> None:
+        if isinstance(self.resolution, bool) or not isinstance(self.resolution, int) or self.resolution < 2:
+            raise ValueError(f"resolution: expected an integer >= 2, got {self.resolution!r}")
+        if self.variant not in VARIANTS:
+            raise ValueError(f"variant: expected one of {', '.join(VARIANTS)}, got {self.variant!r}")
+        if PF.ALIASES.get(self.parameterization, self.parameterization) not in PF.PARAMETERIZATIONS:
+            raise ValueError(f"parameterization: expected one of {', '.join(PF.PARAMETERIZATIONS)}, "
+                             f"got {self.parameterization!r}")
+
+
+@register("env_phong")
+class EnvPhong(Technique):
+    survey = "§7.3.3 [29, 54] (Eq. 19-23)"
+    description = ("Phong environment map: a Phong-lobe prefiltered map per exponent (Eq. 22) plus the "
+                   "irradiance map, looked up by r_v and n; Eq. 23's Fresnel mix as variant")
+    capabilities = frozenset({"certain_isotropic"})
+    Params = Params
+    knob = "resolution"
+    reads = frozenset({"materials", "lights"})
+    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+
+    def _model(self) -> str:
+        return VARIANTS[self.params.variant]
+
+    def supports(self, scene) -> str | None:
+        envs = EL.environments(scene)
+        if len(envs) != 1:
+            return f"needs exactly one environment light; the scene has {len(envs)}"
+        allowed = {self._model(), "lambert"}
+        others = models_of(scene) - allowed
+        if others:
+            return (f"variant {self.params.variant} needs {self._model()} (or lambert) materials; "
+                    f"the scene has {', '.join(sorted(others))}")
+        for o in scene.objects:
+            if o.material.model == self._model() and not isinstance(o.material.params["exponent"], torch.Tensor):
+                return "the exponent is a texture; env_phong prefilters one map per (constant) exponent"
+        return None
+
+    def _exponents(self, scene) -> list[float]:
+        out = set()
+        for o in scene.objects:
+            if o.material.model == self._model():
+                out.add(float(o.material.params["exponent"].reshape(-1)[0]))
+        return sorted(out)
+
+    def precompute(self, scene) -> dict:
+        """``{"parameterization", "resolution", "exponents": [K] float64, "glossy": [*map, 3K] float64
+        (Q_N per exponent), "irradiance": [*map, 3] float64}`` (world frame)."""
+        env = EL.environment_of(scene)
+        param = PF.canonical(self.params.parameterization)
+        exps = self._exponents(scene)
+        state = {"parameterization": param, "resolution": self.params.resolution,
+                 "exponents": torch.tensor(exps, dtype=torch.float64),
+                 "irradiance": EL.irradiance_map(env, param, self.params.resolution)}
+        state["glossy"] = (EL.phong_maps(env, exps, param, self.params.resolution) if exps
+                           else torch.zeros(0))
+        return state
+
+    def shade(self, gbuffer, scene, state) -> torch.Tensor:
+        """``[B, H, W, 3]`` radiance in the G-buffer's dtype, 0 on the background (world frame)."""
+        px = gbuffer.pixels()
+        dtype = gbuffer.dtype
+        param = state["parameterization"]
+        frame = pixel_frame(px)
+        v = px.view.to(dtype)
+        n = frame.n
+        ndv = (n * v).sum(-1, keepdim=True)
+        r = 2.0 * ndv * n - v
+        irr = EL.lookup(param, state["irradiance"], n, dtype)                     # [N, 3]
+        exps = [float(e) for e in state["exponents"].tolist()]
+        glossy = EL.lookup(param, state["glossy"], r, dtype) if exps else None    # [N, 3K]
+        out = torch.zeros(px.count, 3, dtype=dtype)
+        for sel, model, P in object_groups(scene, px, dtype):
+            diffuse = P["kd"] * (irr[sel] / math.pi)
+            if model.key == "lambert":
+                out[sel] = diffuse
+                continue
+            k = exps.index(float(scene.objects[int(px.instance[sel][0])].material.params["exponent"]
+                                 .reshape(-1)[0]))
+            spec = P["ks"] * glossy[sel][:, 3 * k:3 * k + 3]
+            if model.key == "phong_fresnel":
+                F = schlick(P["f0"], ndv[sel, 0])
+                out[sel] = (1.0 - F) * diffuse + F * spec
+            else:
+                out[sel] = diffuse + spec
+        out = torch.where(front_facing(px.geometric_normal, v)[:, None], out, torch.zeros_like(out))
+        if delta_lights(scene):
+            out = out + direct_delta(gbuffer, scene).to(dtype)
+        return px.scatter(out)
