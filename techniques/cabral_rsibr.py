@@ -1,0 +1,165 @@
+"""cabral_rsibr: reflection-space image-based rendering with a sparsely sampled 4D environment map
+(survey §7.3.5, Eq. 29; [9] Cabral, Olano and Nemec 1999).
+
+What it stores (the survey's text, §7.3.5): "They prefilter an environment map for different fixed
+viewing directions, resulting in view-dependent environment maps ... a four dimensional environment
+map" L_tab(v, n) = integral f_r(w(v, n, t*), w(l, n, t*)) L_in(l) (n . l) dl (Eq. 29), "sparsely
+sampled in v"; for a new viewpoint a 2D map is warped from the stored ones, the warp "based on an
+assumption what the central reflection direction of the BRDF is (the reflected viewing direction and
+the surface normal are mentioned)".
+
+Choices made here:
+
+* Stored views: the ``views`` vertices of a subdivided icosahedron (12, 42, 162, 642, 2562; nested),
+  covering the whole view sphere, as Cabral et al. sample a geodesic view sphere.
+* One map per stored view v_k and per object material: an OpenGL sphere map (the paper's format) of
+  ``resolution`` x ``resolution`` texels in the frame F_k = [t_k, b_k, v_k] (t_k arbitrary: Eq. 29's
+  t*, the BRDF being isotropic), texel = the normal n, value = Eq. 29 with the scene's own BRDF
+  (``shadelab.brdf``'s ``eval``), the light restricted to n . l > 0 (the hemisphere rule with n_g =
+  n, which a map cannot know). Prefiltering: :mod:`techniques._envview` (a shared BRDF weight matrix
+  on a view-frame lat-long quadrature grid of ``grid`` cells, times the environment's power splatted
+  exactly into each view's grid).
+* Per pixel, batched: its view v (``viewer: local``, the per-pixel vector to the eye, or
+  ``distant``, the camera's axis for all its pixels, the paper's infinite viewer) and its
+  hemisphere-rule normal n give the reflected view r = 2 (n . v) n - v. The three stored views of the
+  view-sphere triangle that holds v are blended with the gnomonic barycentric weights of v in that
+  triangle. Warp (``warp``):
+  ``reflection`` (default, Cabral's): view k's map is read at the normal n_k = unit(v_k + r) that
+  mirrors v_k into the same world r (in the sphere map of view k this is simply r's sphere-map
+  coordinate), i.e. each view's map is treated as a function of the reflected direction;
+  ``rotation``: the configuration (v, n) is rotated about the axis v x v_k onto (v_k, R n), which
+  keeps n . v and the lobe's shape but turns the environment by the angle between v and v_k.
+  Either way a pixel whose v equals a stored view reads that view's map at its own n exactly, so the
+  only error left is the map's resolution and quadrature (the analytic case).
+* Lookups are bilinear in the sphere maps (clamped to the edge texels; rim texels hold the value at
+  radius 0.9995).
+
+Shapes: G-buffer channels ``[N, 3]`` world; state ``maps [O, K, M, M, 3]`` (O objects), ``views
+[K, 3]``, ``frames [K, 3, 3]``, ``faces [F, 3]``, ``inverses [F, 3, 3]``, ``adjacency [K, 6]``.
+No self-shadowing (Figure 11: arbitrary isotropic only); static lighting (the maps read the lights).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+
+from . import _envview as ev
+from .common import pixel_frame
+from .registry import Technique, register
+
+F64 = torch.float64
+
+
+@dataclasses.dataclass(frozen=True)
+class CabralParams:
+    views: int = 42                 # stored view directions (geodesic sphere vertex count)
+    resolution: int = 32            # sphere-map side per view
+    grid: tuple = (128, 64)         # quadrature grid (width, height) about each view
+    warp: str = "reflection"        # reflection | rotation
+    viewer: str = "local"           # local | distant
+
+    def validate(self) -> None:
+        if int(self.views) not in ev.GEODESIC_COUNTS:
+            raise ValueError(f"views: expected one of {ev.GEODESIC_COUNTS} (geodesic sphere), got {self.views}")
+        if not (isinstance(self.resolution, int) and 2 <= self.resolution <= 1024):
+            raise ValueError(f"resolution: expected an integer in [2, 1024], got {self.resolution!r}")
+        g = tuple(self.grid)
+        if len(g) != 2 or any((not isinstance(x, int)) or x < 2 for x in g):
+            raise ValueError(f"grid: expected [width, height] integers >= 2, got {self.grid!r}")
+        if self.warp not in ("reflection", "rotation"):
+            raise ValueError(f"warp: expected 'reflection' or 'rotation', got {self.warp!r}")
+        if self.viewer not in ("local", "distant"):
+            raise ValueError(f"viewer: expected 'local' or 'distant', got {self.viewer!r}")
+
+
+def pixel_views(gbuffer, px, viewer: str) -> torch.Tensor:
+    """``[N, 3]`` unit world view directions (surface to eye): per pixel (``local``) or the camera's
+    axis, -forward, for all of its pixels (``distant``)."""
+    if viewer == "local":
+        return px.view.to(F64)
+    axes = torch.stack([-c.basis()[2] for c in gbuffer.scene.cameras])             # [B, 3]
+    return axes[px.batch]
+
+
+def lookup_4d(maps: torch.Tensor, state: dict, v: torch.Tensor, n: torch.Tensor, warp: str) -> torch.Tensor:
+    """Warp and blend the stored views for each pixel.
+
+    Args:
+        maps: ``[K, M, M, 3]`` one object's maps (any float dtype); state: the precompute.
+        v, n: ``[N, 3]`` unit world view and normal, float64.
+        warp: ``reflection`` or ``rotation``.
+
+    Returns:
+        ``[N, 3]`` float64 outgoing radiance.
+    """
+    frames = state["frames"].to(F64)
+    views = state["views"].to(F64)
+    idx, w = ev.blend_weights(v, state["faces"], state["inverses"].to(F64), views, state.get("adjacency"))
+    ndv = (n * v).sum(-1, keepdim=True)
+    r = 2 * ndv * n - v
+    out = torch.zeros(v.shape[0], 3, dtype=F64)
+    maps = maps.to(F64)
+    for j in range(3):
+        k = idx[:, j]
+        fk = frames[k]                                                            # [N, 3, 3]
+        if warp == "reflection":
+            xy = ev.reflection_xy(torch.einsum("nc,ncj->nj", r, fk))
+        else:
+            vk = views[k]
+            axis = torch.linalg.cross(v, vk)
+            s = axis.norm(dim=-1, keepdim=True)
+            c = (v * vk).sum(-1, keepdim=True)
+            a = torch.where(s > 1e-12, axis / s.clamp_min(1e-300), torch.zeros_like(axis))
+            # Rodrigues: R n, R the rotation about a taking v onto v_k
+            nk = n * c + torch.linalg.cross(a, n) * s + a * (a * n).sum(-1, keepdim=True) * (1 - c)
+            xy = torch.einsum("nc,ncj->nj", nk, fk)[:, :2]
+        out += w[:, j:j + 1] * ev.sphere_map_bilinear(maps, k, xy)
+    return out
+
+
+@register("cabral_rsibr")
+class CabralRSIBR(Technique):
+    survey = "§7.3.5 [9]"
+    description = ("reflection-space IBR: Eq. 29's 4D environment map prefiltered with the scene's BRDF at "
+                   "sparse (geodesic) view directions as sphere maps, warped along the reflected view and "
+                   "blended barycentrically over the 3 nearest views")
+    capabilities = frozenset({"isotropic"})
+    Params = CabralParams
+    knob = "views"
+    reads = frozenset({"materials", "lights"})
+    needs = ("geometric_normal", "shading_normal", "tangent", "view")
+
+    def supports(self, scene) -> str | None:
+        return ev.envview_support(scene)
+
+    def precompute(self, scene) -> dict:
+        """Maps ``[O, K, M, M, 3]`` float64 for every object's material (O objects)."""
+        p = self.params
+        views, faces = ev.geodesic_sphere(int(p.views))
+        env = ev.scene_envmap(scene)
+        cache: dict[str, torch.Tensor] = {}
+        maps = []
+        for obj in scene.objects:
+            key = repr(obj.material.spec) if obj.material.spec else repr(id(obj.material))
+            if key not in cache:
+                cache[key] = ev.tabulate(obj.material, env, views, int(p.resolution), tuple(p.grid))
+            maps.append(cache[key])
+        return {"maps": torch.stack(maps), "views": views, "faces": faces,
+                "frames": ev.view_frames(views), "inverses": ev.triangle_inverses(views, faces),
+                "adjacency": ev.vertex_faces(faces, views.shape[0])}
+
+    def shade(self, gbuffer, scene, state):
+        """``[B, H, W, 3]`` radiance in the G-buffer's dtype, 0 on the background."""
+        px = gbuffer.pixels()
+        dtype = gbuffer.dtype
+        frame = pixel_frame(px)
+        n = frame.n.to(F64)
+        v = pixel_views(gbuffer, px, self.params.viewer)
+        facing = (px.geometric_normal.to(F64) * px.view.to(F64)).sum(-1) > 0
+        out = torch.zeros(px.count, 3, dtype=F64)
+        for k, sel in px.objects():
+            out[sel] = lookup_4d(state["maps"][k], state, v[sel], n[sel], self.params.warp)
+        out = torch.where(facing[:, None], out, 0.0)
+        return px.scatter(out.to(dtype))

@@ -1,0 +1,229 @@
+"""latta_kolb: homomorphic factorisation of the 4D environment map of cabral_rsibr (survey §7.3.5;
+[44] Latta and Kolb 2002, using [51] McCool, Ang and Ahmad 2001).
+
+What it stores (the survey's text, §7.3.5): "Latta and Kolb use the same input data [as Cabral et al.,
+the 4D map L_tab(v, n) of Eq. 29], but compress the 4D environment map using a homomorphic
+factorization. Rendering is very simple and works in real-time, it only requires blending of various
+textures"; §8: "If the lighting is static, then the method by Latta and Kolb is best".
+
+Choices made here (the survey does not say which 2D factors [44] uses; this is our reading, and a
+doubt reported by the group):
+
+* Input: Eq. 29's L_tab(v_k, n) at the vertices of a geodesic view sphere (``views``) on sphere maps of
+  ``samples`` x ``samples`` normals per view, exactly cabral_rsibr's prefilter
+  (:func:`techniques._envview.tabulate`: the scene's own BRDF, exact environment power per cell).
+* Model: L(v, n) ~ P(n) Q(r) S(v), three 2D factors of world directions, r = 2 (n . v) n - v the
+  reflected view: P carries what follows the normal (the diffuse part, irradiance-like), Q what follows
+  the reflection (the glossy lobe's prefiltered environment), S the view-dependent scale (Fresnel and
+  masking at the view's elevation are absorbed as far as a product can). Each factor is a cube map of
+  ``resolution`` x ``resolution`` texels per face (OpenGL's layout, :func:`shadelab.envmap.cube_lookup`),
+  read with bilinear filtering within a face.
+* Homomorphic fit (McCool et al.): per colour channel, log L = log P + log Q + log S is a sparse
+  linear least-squares problem in the log-texel values (each sample ties the 4 bilinear taps of each of
+  the 3 factors), with a weak first-difference smoothness term between neighbouring texels of a face
+  (weight ``smoothness`` relative to the data rows per texel) that fills texels no sample reaches;
+  L is floored at 1e-4 x the channel's mean before the log; solved by scipy's LSMR. The factors are
+  stored as exp of the solution; shading looks them up bilinearly and multiplies (the textures, not the
+  logs, are filtered, as blending hardware does).
+* ``elevation_factor: true`` (an option of ours, not [44]) multiplies a fourth factor T(n . v), a 1D
+  texture of ``max(resolution, 8)`` linearly interpolated texels over n . v in [0, 1], fitted in the
+  same least squares: it absorbs the Fresnel / masking dependence on the view's elevation that
+  P(n) Q(r) S(v) can only spread over world directions.
+* The factorisation error (relMSE of the product against the input samples, and the relative RMS) is
+  part of the state: ``fit_relmse``, ``fit_rel_rms``.
+
+Per pixel (batched): n the hemisphere-rule normal, v the per-pixel view (local viewer; [44], like [9],
+assumes a distant one), r as above; radiance P(n) Q(r) S(v). Shapes: ``[N, 3]`` world; state factors
+``P, Q, S [O, 6, R, R, 3]`` (O objects), ``T [O, Rt, 3]`` (ones without ``elevation_factor``). No self-shadowing; static lighting (the fit reads the lights).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import torch
+
+from shadelab.envmap import cube_lookup
+
+from . import _envview as ev
+from .common import pixel_frame
+from .registry import Technique, register
+
+F64 = torch.float64
+
+
+@dataclasses.dataclass(frozen=True)
+class LattaKolbParams:
+    resolution: int = 16            # cube-map face side of each factor
+    views: int = 162                # geodesic views of the input 4D map
+    samples: int = 24               # sphere-map side of each input view
+    grid: tuple = (128, 64)         # prefilter quadrature grid (width, height)
+    smoothness: float = 0.05        # weight of the texel-difference regulariser
+    elevation_factor: bool = False  # a 4th, 1D factor T(n . v) (not in [44]; see the module docstring)
+
+    def validate(self) -> None:
+        if not (isinstance(self.resolution, int) and 1 <= self.resolution <= 512):
+            raise ValueError(f"resolution: expected an integer in [1, 512], got {self.resolution!r}")
+        if int(self.views) not in ev.GEODESIC_COUNTS:
+            raise ValueError(f"views: expected one of {ev.GEODESIC_COUNTS} (geodesic sphere), got {self.views}")
+        if not (isinstance(self.samples, int) and 2 <= self.samples <= 512):
+            raise ValueError(f"samples: expected an integer in [2, 512], got {self.samples!r}")
+        g = tuple(self.grid)
+        if len(g) != 2 or any((not isinstance(x, int)) or x < 2 for x in g):
+            raise ValueError(f"grid: expected [width, height] integers >= 2, got {self.grid!r}")
+        if not (float(self.smoothness) > 0.0 and np.isfinite(float(self.smoothness))):
+            raise ValueError(f"smoothness: expected a finite value > 0, got {self.smoothness!r}")
+        if not isinstance(self.elevation_factor, bool):
+            raise ValueError(f"elevation_factor: expected true or false, got {self.elevation_factor!r}")
+
+
+def _face_differences(r: int) -> np.ndarray:
+    """``[E, 2]`` pairs of flat texel indices of horizontally and vertically adjacent texels within
+    each face of a cube map of side r."""
+    idx = np.arange(6 * r * r).reshape(6, r, r)
+    h = np.stack([idx[:, :, :-1].ravel(), idx[:, :, 1:].ravel()], 1)
+    v = np.stack([idx[:, :-1, :].ravel(), idx[:, 1:, :].ravel()], 1)
+    return np.concatenate([h, v], 0)
+
+
+def linear_taps(c: torch.Tensor, m: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Linear interpolation over [0, 1] (clamped) in a 1D texture of m >= 2 texels at its ends and
+    evenly between: ``(index [N, 2], weights [N, 2])``."""
+    x = c.to(F64).clamp(0.0, 1.0) * (m - 1)
+    i0 = torch.floor(x).long().clamp(max=m - 2)
+    w = x - i0
+    return torch.stack([i0, i0 + 1], 1), torch.stack([1 - w, w], 1)
+
+
+def lookup_t(t: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
+    """``T [Rt, 3]`` at n . v values ``c [N]`` -> ``[N, 3]``."""
+    i, w = linear_taps(c, t.shape[0])
+    return (t.to(F64)[i] * w[..., None]).sum(1)
+
+
+def factorize(samples_v: torch.Tensor, samples_n: torch.Tensor, values: torch.Tensor, resolution: int,
+              smoothness: float, elevation: bool = False) -> dict:
+    """Homomorphic factorisation L(v, n) ~ P(n) Q(r) S(v) (module docstring).
+
+    Args:
+        samples_v, samples_n: ``[D, 3]`` unit world view and normal of each sample (n . v > 0).
+        values: ``[D, 3]`` L_tab at those samples (>= 0).
+        resolution: R, cube face side of each factor; smoothness: regulariser weight.
+
+    Returns:
+        ``{"P", "Q", "S": [6, R, R, 3] float64, "T": [Rt, 3] (ones unless ``elevation``),
+        "fit_relmse": float, "fit_rel_rms": float}``.
+    """
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import lsmr
+
+    r = resolution
+    t = 6 * r * r
+    v, n = samples_v.to(F64), samples_n.to(F64)
+    refl = 2 * (n * v).sum(-1, keepdim=True) * n - v
+    cols, wts = [], []
+    for f, d in enumerate((n, refl, v)):
+        i, w = ev.cube_bilinear_taps(d, r)
+        cols.append(i + f * t)
+        wts.append(w)
+    rt = max(resolution, 8)
+    unknowns = 3 * t + (rt if elevation else 0)
+    ndv = (n * v).sum(-1)
+    if elevation:
+        i, w = linear_taps(ndv, rt)
+        cols.append(i + 3 * t)
+        wts.append(w)
+    cols = torch.cat(cols, 1).numpy()
+    wts = torch.cat(wts, 1).numpy()
+    d_rows = cols.shape[0]
+    rows = np.repeat(np.arange(d_rows), cols.shape[1])
+    a_data = sp.csr_matrix((wts.ravel(), (rows, cols.ravel())), shape=(d_rows, unknowns))
+    pairs = _face_differences(r)
+    pairs = [pairs + f * t for f in range(3)]
+    if elevation:
+        pairs.append(np.stack([np.arange(rt - 1), np.arange(1, rt)], 1) + 3 * t)
+    pairs = np.concatenate(pairs, 0)
+    lam = float(smoothness) * np.sqrt(d_rows / (3.0 * t))
+    e = pairs.shape[0]
+    reg = sp.csr_matrix((np.concatenate([np.full(e, lam), np.full(e, -lam)]),
+                         (np.concatenate([np.arange(e), np.arange(e)]), pairs.T.ravel())), shape=(e, unknowns))
+    a = sp.vstack([a_data, reg]).tocsr()
+    y = values.to(F64)
+    floor = 1e-4 * y.mean(0).clamp_min(1e-30)
+    logy = torch.log(y.clamp_min(0.0) + floor).numpy()
+    sol = np.zeros((unknowns, 3))
+    for c in range(3):
+        rhs = np.concatenate([logy[:, c], np.zeros(e)])
+        sol[:, c] = lsmr(a, rhs, atol=1e-7, btol=1e-7, maxiter=2000)[0]
+    fac = torch.from_numpy(np.exp(sol))
+    P, Q, S = (fac[f * t:(f + 1) * t].reshape(6, r, r, 3) for f in range(3))
+    T = fac[3 * t:] if elevation else torch.ones(rt, 3, dtype=F64)
+    approx = cube_lookup(P, n) * cube_lookup(Q, refl) * cube_lookup(S, v) * lookup_t(T, ndv)
+    relmse = float(((approx - y) ** 2 / (y * y + 0.01)).mean())
+    rel_rms = float(torch.sqrt(((approx - y) ** 2).mean() / (y * y).mean().clamp_min(1e-300)))
+    return {"P": P, "Q": Q, "S": S, "T": T, "fit_relmse": relmse, "fit_rel_rms": rel_rms}
+
+
+def input_samples(views: torch.Tensor, table: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The 4D map's samples inside the sphere-map disc: ``(v [D, 3], n [D, 3], L [D, 3])`` world."""
+    k, m = table.shape[0], table.shape[1]
+    frames = ev.view_frames(views)
+    c = (torch.arange(m, dtype=F64) + 0.5) * (2.0 / m) - 1.0
+    yy, xx = torch.meshgrid(-c, c, indexing="ij")
+    inside = (xx * xx + yy * yy <= 1.0).reshape(-1)
+    n_loc = ev.sphere_map_normals(m).reshape(-1, 3)[inside]                       # [T, 3]
+    n_w = torch.einsum("kcj,tj->ktc", frames, n_loc).reshape(-1, 3)
+    v_w = views[:, None, :].expand(k, n_loc.shape[0], 3).reshape(-1, 3)
+    vals = table.reshape(k, m * m, 3)[:, inside].reshape(-1, 3)
+    return v_w, n_w, vals
+
+
+@register("latta_kolb")
+class LattaKolb(Technique):
+    survey = "§7.3.5 [44]"
+    description = ("homomorphic factorisation of Eq. 29's 4D environment map into P(n) Q(r) S(v), three "
+                   "cube-map factors looked up bilinearly and multiplied (static light)")
+    capabilities = frozenset({"isotropic"})
+    Params = LattaKolbParams
+    knob = "resolution"
+    reads = frozenset({"materials", "lights"})
+    needs = ("geometric_normal", "shading_normal", "tangent", "view")
+
+    def supports(self, scene) -> str | None:
+        return ev.envview_support(scene)
+
+    def precompute(self, scene) -> dict:
+        """Factors ``P, Q, S [O, 6, R, R, 3]``, ``T [O, Rt, 3]`` float64 per object, fit errors ``[O]``."""
+        p = self.params
+        views, _ = ev.geodesic_sphere(int(p.views))
+        env = ev.scene_envmap(scene)
+        done: dict[str, dict] = {}
+        per = []
+        for obj in scene.objects:
+            key = repr(obj.material.spec) if obj.material.spec else repr(id(obj.material))
+            if key not in done:
+                table = ev.tabulate(obj.material, env, views, int(p.samples), tuple(p.grid))
+                sv, sn, vals = input_samples(views, table)
+                done[key] = factorize(sv, sn, vals, int(p.resolution), float(p.smoothness), bool(p.elevation_factor))
+            per.append(done[key])
+        return {"P": torch.stack([f["P"] for f in per]), "Q": torch.stack([f["Q"] for f in per]),
+                "S": torch.stack([f["S"] for f in per]), "T": torch.stack([f["T"] for f in per]),
+                "fit_relmse": torch.tensor([f["fit_relmse"] for f in per], dtype=F64),
+                "fit_rel_rms": torch.tensor([f["fit_rel_rms"] for f in per], dtype=F64)}
+
+    def shade(self, gbuffer, scene, state):
+        """``[B, H, W, 3]`` radiance in the G-buffer's dtype, 0 on the background."""
+        px = gbuffer.pixels()
+        frame = pixel_frame(px)
+        n = frame.n.to(F64)
+        v = px.view.to(F64)
+        r = 2 * (n * v).sum(-1, keepdim=True) * n - v
+        facing = (px.geometric_normal.to(F64) * v).sum(-1) > 0
+        out = torch.zeros(px.count, 3, dtype=F64)
+        for k, sel in px.objects():
+            out[sel] = (cube_lookup(state["P"][k].to(F64), n[sel]) * cube_lookup(state["Q"][k].to(F64), r[sel])
+                        * cube_lookup(state["S"][k].to(F64), v[sel])
+                        * lookup_t(state["T"][k], (n[sel] * v[sel]).sum(-1)))
+        out = torch.where(facing[:, None], out, 0.0)
+        return px.scatter(out.to(gbuffer.dtype))

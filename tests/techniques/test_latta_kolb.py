@@ -1,0 +1,199 @@
+"""latta_kolb (§7.3.5, [44]): homomorphic factorisation of Eq. 29's 4D map into P(n) Q(r) S(v); exact
+for a Lambertian material (one factor), the factorisation error reported, bounded error against the
+reference, batched, finite on stress inputs."""
+
+import copy
+
+import pytest
+import torch
+
+import shadelab as sl
+from shadelab.envmap import cube_lookup
+from techniques import _envview as ev
+from techniques.latta_kolb import factorize
+from techniques.registry import technique
+
+F64 = torch.float64
+SKY = {"type": "sky", "sun_elevation_deg": 40, "sun_azimuth_deg": 30, "sun_radius_deg": 3,
+       "sun_radiance": [300, 285, 255], "resolution": [128, 64]}
+GLOSSY = {"type": "cook_torrance", "kd": [0.12, 0.08, 0.05], "ks": [0.7, 0.7, 0.7], "roughness": 0.3,
+          "f0": [0.9, 0.9, 0.9]}
+PROBE = {"objects": [{"geometry": {"type": "teapot", "subdivisions": 3}, "material": GLOSSY}],
+         "lights": [{"type": "environment", "map": SKY}],
+         "cameras": [{"position": [0, 1.2, 3.2], "fov_deg": 40}, {"position": [2.8, 0.8, 1.6], "fov_deg": 40}],
+         "shadows": False}
+FAST = {"views": 162, "samples": 16, "grid": (64, 32)}           # CI-sized input map
+
+
+def relmse_minus_noise(img, ref, mask):
+    y, x = ref.radiance[mask].double(), img[mask].double()
+    d = 0.01 + y * y
+    return float(((x - y) ** 2 / d).mean() - (ref.variance[mask].double() / d).mean())
+
+
+def scene_with(material):
+    spec = copy.deepcopy(PROBE)
+    spec["objects"][0]["material"] = material
+    return sl.load_scene(spec)
+
+
+@pytest.fixture(scope="module")
+def probe():
+    scene = sl.load_scene(PROBE)
+    gb = sl.rasterize(scene, 48, 36)
+    return scene, gb, sl.render_reference(scene, gb, spp=256, seed=0)
+
+
+def test_lambert_is_exact_up_to_resolution():
+    """Analytic case: for Lambert L(v, n) = k_d/pi E(n) is one factor P(n) (Q = S = 1 is in the model),
+    so the factorisation converges to the input and the image to the reference as the cube maps
+    refine. Measured relMSE - noise 0.0032, 0.0004, 0.0002 at R = 4, 8, 16 (fit rel. RMS 2.6 %,
+    0.9 %, 0.6 %); required: strictly better each doubling beyond noise, 16 below 1e-3, fit < 1.5 %."""
+    scene = scene_with({"type": "lambert", "kd": [0.6, 0.5, 0.4]})
+    gb = sl.rasterize(scene, 32, 24)
+    ref = sl.render_reference(scene, gb, spp=128, seed=0)
+    noise = float((ref.variance[gb.mask].double() / (0.01 + ref.radiance[gb.mask].double() ** 2)).mean())
+    errs, fits = [], []
+    for r in (4, 8, 16):
+        tech = technique("latta_kolb", resolution=r, **FAST)
+        state = tech.precompute(scene)
+        errs.append(relmse_minus_noise(tech.shade(gb, scene, state), ref, gb.mask))
+        fits.append(float(state["fit_rel_rms"][0]))
+    assert errs[0] > errs[1] + noise and errs[1] > errs[2] - noise, errs
+    assert errs[2] < 1e-3 and fits[2] < 0.015 and fits[0] > fits[1] > fits[2], (errs, fits)
+
+
+def test_factorize_recovers_an_exact_product():
+    """A synthetic 4D function that is exactly P(n) Q(r) S(v) of smooth positive fields is recovered
+    (the solver and the bilinear taps agree with cube_lookup)."""
+    views, _ = ev.geodesic_sphere(162)
+    table = torch.zeros(162, 12, 12, 3, dtype=F64)
+    from techniques.latta_kolb import input_samples
+    v, n, _ = input_samples(views, table)
+    r = 2 * (n * v).sum(-1, keepdim=True) * n - v
+    a = torch.tensor([0.3, -0.2, 0.5], dtype=F64)
+    vals = torch.exp(0.5 * n[:, 1:2] + 0.3 * (r @ a)[:, None] - 0.2 * v[:, 0:1]).expand(-1, 3) * torch.tensor([1.0, 0.5, 2.0], dtype=F64)
+    fit = factorize(v, n, vals, 8, 0.05)
+    assert fit["fit_rel_rms"] < 0.01, fit["fit_rel_rms"]
+    approx = cube_lookup(fit["P"], n) * cube_lookup(fit["Q"], r) * cube_lookup(fit["S"], v)
+    assert torch.allclose(approx, vals, rtol=0.05)
+
+
+def test_resolution_shape_and_factorisation_error(probe):
+    """Non-convergent knob (the product model has a floor on a glossy material with a diffuse term: a
+    sum is not a product). Expected shape, measured (relMSE - noise): 0.066 (R = 4), 0.049 (8), 0.052 (16),
+    fit relMSE 0.17, 0.12, 0.10 (rel. RMS ~20 %): better from 4 to 8, then flat within 15 %; the
+    fit error to the input samples falls with R."""
+    scene, gb, ref = probe
+    errs, fits = [], []
+    for r in (4, 8, 16):
+        tech = technique("latta_kolb", resolution=r, **FAST)
+        state = tech.precompute(scene)
+        errs.append(relmse_minus_noise(tech.shade(gb, scene, state), ref, gb.mask))
+        fits.append(float(state["fit_relmse"][0]))
+    assert errs[1] < errs[0] and errs[2] < 1.15 * errs[1], errs
+    assert fits[0] > fits[1] > fits[2], fits
+
+
+def test_error_bound_against_the_reference(probe):
+    """Measured relMSE - noise 0.049 at R = 8 (views 162, samples 16, 48x36, spp 256): the bound is
+    1.5x that; the floor is the product model's, not noise (ref noise ~0.001)."""
+    scene, gb, ref = probe
+    tech = technique("latta_kolb", resolution=8, **FAST)
+    img = tech.shade(gb, scene, tech.precompute(scene))
+    assert img.shape == (2, 36, 48, 3) and img.dtype == torch.float32
+    assert (img[~gb.mask] == 0).all()
+    assert relmse_minus_noise(img, ref, gb.mask) < 0.075
+
+
+def test_elevation_factor_lowers_the_error(probe):
+    """Our option (not [44]): a 4th, 1D factor T(n . v). Measured at R = 8 on the 64x48 probes
+    (relMSE - noise): teapot/sky 0.047 -> 0.033, torus/studio 0.129 -> 0.089, bumpy/sky 0.033 ->
+    0.011; here (48x36) required: at least 15 % lower than without."""
+    scene, gb, ref = probe
+    errs = []
+    for el in (False, True):
+        tech = technique("latta_kolb", resolution=8, elevation_factor=el, **FAST)
+        errs.append(relmse_minus_noise(tech.shade(gb, scene, tech.precompute(scene)), ref, gb.mask))
+    assert errs[1] < 0.85 * errs[0], errs
+
+
+def test_single_and_batched_cameras_agree():
+    scene = sl.load_scene(PROBE)
+    tech = technique("latta_kolb", resolution=4, views=42, samples=8, grid=(16, 8))
+    state = tech.precompute(scene)
+    both = tech.shade(sl.rasterize(scene, 24, 18), scene, state)
+    for b in range(2):
+        one = copy.deepcopy(PROBE)
+        one["cameras"] = [PROBE["cameras"][b]]
+        s1 = sl.load_scene(one)
+        assert torch.allclose(tech.shade(sl.rasterize(s1, 24, 18), s1, state)[0], both[b], rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("material,scale", [
+    ({"type": "cook_torrance", "kd": 0.1, "ks": 0.8, "roughness": 1e-3, "f0": [1, 1, 1]}, 1e6),
+    ({"type": "cook_torrance", "kd": 0.0, "ks": 0.8, "roughness": 1.0, "f0": [1, 1, 1]}, 1e-6),
+    ({"type": "blinn_phong", "kd": 0.2, "ks": 0.5, "exponent": 1e4}, 1.0),
+    ({"type": "blinn_phong", "kd": 0.2, "ks": 0.5, "exponent": 1.0}, 1.0)])
+def test_stress_inputs_stay_finite_and_float64_agrees(material, scale):
+    spec = {"objects": [{"geometry": {"type": "sphere", "subdivisions": 2, "radius": 0.5}, "material": material},
+                        {"geometry": {"type": "plane", "size": 6}, "transform": {"translate": [0, -0.5, 0]},
+                         "material": material}],
+            "lights": [{"type": "environment", "map": SKY, "scale": scale}],
+            "cameras": [{"position": [0, -0.48, 3]}], "shadows": False}
+    scene = sl.load_scene(spec)
+    tech = technique("latta_kolb", resolution=4, views=12, samples=8, grid=(16, 8), elevation_factor=True)
+    state = tech.precompute(scene)
+    assert all(torch.isfinite(state[k]).all() for k in ("P", "Q", "S", "T"))
+    img32 = tech.shade(sl.rasterize(scene, 24, 16), scene, state)
+    img64 = tech.shade(sl.rasterize(scene, 24, 16, dtype=F64), scene, state)
+    assert torch.isfinite(img32).all() and (img32 >= 0).all() and img64.dtype == F64
+    assert torch.allclose(img32.double(), img64, rtol=1e-4, atol=1e-4 * scale)
+
+
+def test_unsupported_scenes_say_why():
+    tech = technique("latta_kolb")
+    cases = [({"lights": [{"type": "directional", "direction": [0, -1, 0]}]}, "environment light"),
+             ({"objects": [dict(PROBE["objects"][0], material={"type": "ward", "alpha_x": 0.1, "alpha_y": 0.3})]},
+              "not isotropic"),
+             ({"objects": [dict(PROBE["objects"][0], material={"type": "mirror"})]}, "delta")]
+    for change, word in cases:
+        spec = copy.deepcopy(PROBE)
+        spec.update(copy.deepcopy(change))
+        reason = tech.supports(sl.load_scene(spec))
+        assert reason is not None and word in reason, (change, reason)
+    assert tech.supports(sl.load_scene(PROBE)) is None
+
+
+def test_bad_parameters_name_the_field():
+    for bad, field in (({"resolution": 0}, "resolution"), ({"views": 7}, "views"), ({"samples": 1}, "samples"),
+                       ({"smoothness": -1.0}, "smoothness"), ({"grid": (8, 1)}, "grid"),
+                       ({"elevation_factor": "yes"}, "elevation_factor")):
+        with pytest.raises(ValueError, match=field):
+            technique("latta_kolb", **bad)
+
+
+def test_static_light_reads_lights():
+    """Static lighting (Figure 11: no dynamic lighting): moving the light changes the cache key."""
+    tech = technique("latta_kolb")
+    scene = sl.load_scene(PROBE)
+    moved = copy.deepcopy(PROBE)
+    moved["lights"][0]["rotate_deg"] = 30
+    assert "lights" in tech.reads
+    assert tech.precompute_inputs(scene) != tech.precompute_inputs(sl.load_scene(moved))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["envview_teapot_sky", "envview_torus_studio", "envview_bumpy_sky"])
+def test_full_resolution_range_on_the_probe_scenes(root, name):
+    """R = 4 .. 16 (views 162, samples 16) at 64x48, spp 512: better from 4 to 8; 16 within 1.15x of 8
+    (the product model's floor). R = 32 over-fits the 162 views (17 degrees apart; measured at 96x72:
+    0.080 against 0.061 at 16 on the teapot) and is left to the sweep."""
+    scene = sl.load_scene(root / "configs" / "scenes" / f"{name}.yaml")
+    gb = sl.rasterize(scene, 64, 48)
+    ref = sl.render_reference(scene, gb, spp=512, seed=0)
+    errs = []
+    for r in (4, 8, 16):
+        tech = technique("latta_kolb", resolution=r, **FAST)
+        errs.append(relmse_minus_noise(tech.shade(gb, scene, tech.precompute(scene)), ref, gb.mask))
+    assert errs[1] < errs[0] and errs[2] < 1.15 * errs[1], errs
