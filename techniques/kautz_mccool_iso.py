@@ -1,0 +1,255 @@
+"""kautz_mccool_iso: prefiltered environment maps for arbitrary isotropic BRDFs, Kautz and McCool 2000
+(survey §7.3.4, [35]; Eq. 24-28).
+
+The survey's method. An isotropic BRDF is approximated by a lobe p that is radially symmetric about the
+mirrored view r = r_v(n) (Eq. 24); with the assumption n.l ~ n.r (a fairly specular lobe), the cosine
+moves out of the integral of Eq. 25 and the reflected radiance becomes a lookup
+
+* 3D variant (Eq. 26): L = (n.r) M3(r, n.r), M3(r, n.r) = int p(n.r, r.l) L_in(l) dl, a stack of
+  prefiltered maps over the view elevation, one per slice of n.r, linearly interpolated between
+  slices (the survey's 3D texture);
+* 2D variant (Eq. 27, 28): f_r ~ F(n.r) p(r.l), L = (n.r) F(n.r) M2(r), M2(r) = int p(r.l) L_in(l) dl;
+  with ``lobes`` K > 1 the multi-lobe form sum_k F_k(n.r) M2_k(r), K maps.
+
+Choices (all numerical, as the survey's "numerical approximation"):
+
+* The fit. For each view elevation theta_v on ``slices`` nodes in [0, 89 deg] and each angle alpha from
+  r on 257 nodes (dense near r, :func:`techniques._envfit.alpha_nodes`), f_r of the scene's own
+  material (shadelab.brdf's ``f``, never another model) is sampled on 64 azimuths of the ring r.l =
+  cos alpha; the least-squares radially symmetric lobe over the upper hemisphere (where f_r is
+  defined) is the ring's mean there (0 where the ring is wholly below the horizon). That *is* the 3D
+  variant's p(n.r, r.l). The 2D variant's F_k and p_k are the weighted rank-K least-squares
+  factorisation of that table (alternating least squares from the weighted SVD; weights: the solid
+  angle of the upper part of each ring), so K lobes approach the 3D table as K grows. The fit error
+  reported in the state (``fit_error`` per object, per channel) is the relative weighted RMS of f_r
+  minus its approximation over the sampled (theta_v, alpha, azimuth) points, each view weighted by
+  cos^2 theta_v (the error as it reaches the image, (n.r)(f - p)); the 2D fit uses the same weights.
+  ``target: brdf_cos`` (beyond the survey) fits the lobe to f_r (n.l) instead and shades without the
+  (n.r) factor, so that the cosine's variation across the lobe is fitted rather than moved out.
+* Multi-lobe by phenomenon (the survey: "each part has to be approximated separately"): the diffuse
+  term, constant in l for every supported model (k_d/pi, or phong_fresnel's (1-F(n.v)) k_d/pi), is
+  split off exactly as f_r(params) - f_r(params with k_d = 0) and rendered with an irradiance map
+  (its lobe is the clamped cosine about n, where n.l stays inside the integral: exact up to the
+  map's resolution). Only the rest is fitted with lobes about r.
+* Prefiltering: :mod:`techniques._prefilter` (group envspec), with the fitted lobes as tabulated
+  kernels (:func:`techniques._envfit.table_kernel`): the sum runs over its solid-angle-correct
+  downsampled source with texels small against the lobe, restricted to the lobe's support; a
+  coloured lobe (Schlick F with a coloured f0) is prefiltered per channel. Maps in
+  ``parameterization`` (default ``paraboloid``, Heidrich-Seidel [28], the parabolic maps of the
+  Saarbruecken/Waterloo implementations; ``latlong``, ``cube`` and ``sphere`` also served) at
+  ``resolution``, bilinear lookups (_prefilter.lookup).
+* What stays an approximation: radial symmetry (p's error), separability (2D), the cosine moved out
+  as (n.r) for every lobe (also light from below the horizon reaches a lobe that straddles it), the
+  maps' resolution, linear interpolation between slices. No self-shadowing (Figure 11: isotropic
+  only); the precompute reads materials and lights (the environment is prefiltered).
+
+Supported: isotropic, untextured materials whose diffuse part is constant in l: lambert, phong,
+phong_fresnel, modified_phong, blinn_phong, cook_torrance, ward with alpha_x = alpha_y, lafortune with
+c_x = c_y in every lobe; one environment light and no other light.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+
+import torch
+
+from shadelab import brdf as brdf_module
+from shadelab.shading import front_facing
+
+from . import _envfit as EF
+from . import _prefilter as PF
+from .common import pixel_frame
+from .registry import Technique, register
+
+SUPPORTED = ("lambert", "phong", "phong_fresnel", "modified_phong", "blinn_phong", "cook_torrance", "ward",
+             "lafortune")
+THETA_MAX = math.radians(89.0)
+ALPHA_NODES = 257
+AZIMUTHS = 64
+
+
+@dataclass(frozen=True)
+class Params:
+    """``variant``: "3d" (Eq. 26) or "2d" (Eq. 27-28); ``lobes``: K lobes of the 2D fit (3d: 1 only,
+    its per-slice lobe is already the least-squares radial optimum); ``resolution``: map resolution
+    (_prefilter's R); ``parameterization``: latlong, cube, sphere, paraboloid (or _prefilter's aliases); ``slices``: view
+    elevation nodes (the 3D map's third axis, and the 2D fit's F tabulation); ``target``: "brdf" fits
+    p to f_r (Eq. 24 as the survey writes it), "brdf_cos" to f_r (n.l) (an option beyond the
+    survey: the lobe fitted is f_r (n.l) itself, and no (n.r) multiplies the lookup)."""
+
+    variant: str = "3d"
+    lobes: int = 1
+    resolution: int = 32
+    parameterization: str = "paraboloid"
+    slices: int = 8
+    target: str = "brdf"
+
+    def validate(self) -> None:
+        if self.variant not in ("2d", "3d"):
+            raise ValueError(f"variant: expected '2d' or '3d', got {self.variant!r}")
+        if not isinstance(self.lobes, int) or self.lobes < 1 or self.lobes > 8:
+            raise ValueError(f"lobes: expected an integer in 1..8, got {self.lobes!r}")
+        if self.variant == "3d" and self.lobes != 1:
+            raise ValueError("lobes: the 3d variant has one lobe per slice (already the least-squares "
+                             f"radial optimum); got {self.lobes}")
+        if not isinstance(self.resolution, int) or not 4 <= self.resolution <= 1024:
+            raise ValueError(f"resolution: expected an integer in 4..1024, got {self.resolution!r}")
+        try:
+            PF.canonical(self.parameterization)
+        except ValueError:
+            raise ValueError(f"parameterization: expected one of {', '.join(PF.PARAMETERIZATIONS)}, "
+                             f"got {self.parameterization!r}")
+        if self.target not in ("brdf", "brdf_cos"):
+            raise ValueError(f"target: expected 'brdf' or 'brdf_cos', got {self.target!r}")
+        if not isinstance(self.slices, int) or not 2 <= self.slices <= 256:
+            raise ValueError(f"slices: expected an integer in 2..256, got {self.slices!r}")
+
+
+def _material_reason(mat) -> str | None:
+    if mat.model not in SUPPORTED:
+        return (f"needs an isotropic BRDF with a diffuse part constant in l ({', '.join(SUPPORTED)}); "
+                f"the scene has {mat.model}")
+    if mat.is_textured:
+        return f"needs untextured materials; the scene's {mat.model} is textured (shift-variant)"
+    if mat.model == "ward":
+        if not torch.allclose(mat.params["alpha_x"].double(), mat.params["alpha_y"].double()):
+            return "ward with alpha_x != alpha_y is anisotropic"
+    if mat.model == "lafortune":
+        for lobe in mat.lobes:
+            c = lobe["c"].double().reshape(-1)
+            if not torch.isclose(c[0], c[1]):
+                return "lafortune with c_x != c_y is anisotropic"
+    return None
+
+
+def thetas(slices: int) -> torch.Tensor:
+    """``[S]`` float64 view elevation nodes theta_v in [0, 89 deg] (n.r = cos theta_v)."""
+    return torch.linspace(0.0, THETA_MAX, slices, dtype=torch.float64)
+
+
+def fit_material(mat, variant: str, lobes: int, slices: int, target: str = "brdf") -> dict:
+    """The fit of one material (module docstring): ``{"D": [S, 3] diffuse factor per slice,
+    "table": [S, 3, A] (3d) or "F": [K, 3, S], "p": [K, 3, A] (2d), "fit_error": [3]}`` float64."""
+    model = brdf_module.get(mat.model)
+    params = mat.params_at(None, 1, torch.float64)
+    spec = dict(params)
+    if "kd" in spec:
+        spec["kd"] = torch.zeros_like(spec["kd"])
+    th = thetas(slices)
+    v = torch.stack([torch.sin(th), torch.zeros_like(th), torch.cos(th)], -1)
+    n = torch.tensor([[0.0, 0.0, 1.0]], dtype=torch.float64).expand_as(v)
+    D = EF.brdf_f(model, params, n, v) - EF.brdf_f(model, spec, n, v)              # [S, 3]
+    rad = EF.radial_fit(model, spec, th, ALPHA_NODES, AZIMUTHS, cosine=(target == "brdf_cos"))
+    out = {"D": D}
+    norm = rad["norm"].clamp(min=1e-300)
+    if variant == "3d":
+        out["table"] = rad["table"]
+        err = rad["sse"] / norm
+    else:
+        sep = EF.separable_fit(rad["table"], rad["weight"], lobes)
+        out["F"], out["p"] = sep["F"], sep["p"]
+        err = (rad["sse"] + sep["sse"]) / norm
+    out["fit_error"] = torch.where(rad["norm"] > 0, torch.sqrt(err), torch.zeros_like(err))
+    return out
+
+
+def _channel_kernels(tables: torch.Tensor, signed: bool) -> list:
+    """Three kernels from ``[3, A]`` tables (one shared object where the channels are equal)."""
+    if torch.equal(tables[0], tables[1]) and torch.equal(tables[0], tables[2]):
+        k = EF.table_kernel(tables[0], signed=signed)
+        return [k, k, k]
+    return [EF.table_kernel(tables[c], signed=signed) for c in range(3)]
+
+
+@register("kautz_mccool_iso")
+class KautzMcCoolIso(Technique):
+    survey = "§7.3.4 [35]"
+    description = ("Kautz-McCool: a radially symmetric lobe fitted to an arbitrary isotropic BRDF, "
+                   "prefiltered environment maps (2D: F(n.r) p(r.l), Eq. 27-28; 3D: p(n.r, r.l), Eq. 26)")
+    capabilities = frozenset({"isotropic"})
+    Params = Params
+    knob = "resolution"
+    reads = frozenset({"materials", "lights"})
+    needs = ("geometric_normal", "shading_normal", "tangent", "view")
+
+    def supports(self, scene) -> str | None:
+        reason = EF.env_only_reason(scene)
+        if reason:
+            return reason
+        for obj in scene.objects:
+            reason = _material_reason(obj.material)
+            if reason:
+                return reason
+        return None
+
+    def precompute(self, scene) -> dict:
+        """Per object: the fit and its maps. State ``{"objects": {str(k): {"E": irradiance map, "D":
+        [S, 3], "M": [..., S*3] (3d) or [..., K*3] (2d) world-frame maps (float32), "F": [K, 3, S] (2d),
+        "fit_error": [3]}}, "param", "variant", "slices"}``."""
+        p = self.params
+        env = EF.environment_of(scene)
+        param, res = p.parameterization, p.resolution
+        irr = PF.prefilter_map(env, param, res, PF.cosine_kernel(), dtype=torch.float32)
+        objects, done, sources = {}, {}, {}
+        floor = PF.texel_angle(param, res)
+        for k, obj in enumerate(scene.objects):
+            key = json.dumps(obj.spec["material"], sort_keys=True, default=str)
+            if key in done:
+                objects[str(k)] = done[key]
+                continue
+            fit = fit_material(obj.material, p.variant, p.lobes, p.slices, p.target)
+            entry = {"E": irr, "D": fit["D"].float(), "fit_error": fit["fit_error"].float()}
+            if p.variant == "3d":
+                maps = []
+                for s in range(p.slices):
+                    tab = fit["table"][s]
+                    if float(tab.abs().max()) <= 0:
+                        maps.append(torch.zeros(*PF.texel_directions(param, res).shape[:-1], 3, dtype=torch.float64))
+                        continue
+                    maps.append(EF.prefilter_channels(env, param, res, _channel_kernels(tab, False), sources, floor))
+            else:
+                maps = [EF.prefilter_channels(env, param, res, _channel_kernels(fit["p"][j], True), sources, floor)
+                        for j in range(p.lobes)]
+                entry["F"] = fit["F"].float()
+            entry["M"] = torch.cat(maps, dim=-1).float()
+            objects[str(k)] = entry
+            done[key] = entry
+        return {"objects": objects, "param": param, "variant": p.variant, "slices": p.slices,
+                "cosine_out": p.target == "brdf"}
+
+    def shade(self, gbuffer, scene, state) -> torch.Tensor:
+        """``[B, H, W, 3]`` in the G-buffer's dtype: D(n.v) E(n) + (n.r) x the variant's lookup at
+        r = 2 (n.v) n - v (world ``[N, 3]``, n the hemisphere rule's normal), 0 on the background and
+        where the geometric normal faces away from the eye."""
+        px = gbuffer.pixels()
+        dtype = gbuffer.dtype
+        frame = pixel_frame(px)
+        n, v = frame.n, px.view
+        c = (n * v).sum(-1).clamp(0.0, 1.0)
+        r = 2 * c[:, None] * n - v
+        x = torch.acos(c.to(torch.float64)).clamp(max=THETA_MAX) / THETA_MAX * (state["slices"] - 1)
+        x = x.to(dtype)
+        param = state["param"]
+        out = torch.zeros(px.count, 3, dtype=dtype)
+        for k, sel in px.objects():
+            st = state["objects"][str(k)]
+            m = int(sel.sum())
+            xs = x[sel]
+            E = PF.lookup(param, st["E"], n[sel]).to(dtype)
+            D = EF.lerp_nodes(st["D"].to(dtype)[None].expand(m, -1, -1), xs)
+            M = PF.lookup(param, st["M"], r[sel]).to(dtype)
+            if state["variant"] == "3d":
+                spec = EF.lerp_nodes(M.reshape(m, -1, 3), xs)
+            else:
+                F = st["F"].to(dtype)                                           # [K, 3, S]
+                kk = F.shape[0]
+                Fv = EF.lerp_nodes(F.permute(2, 0, 1).reshape(1, -1, kk * 3).expand(m, -1, -1), xs)
+                spec = (Fv.reshape(m, kk, 3) * M.reshape(m, kk, 3)).sum(1)
+            spec = spec.clamp(min=0.0)
+            scale = c[sel, None] if state["cosine_out"] else torch.ones_like(c[sel, None])
+            out[sel] = D * E + scale * spec
+        out = torch.where(front_facing(px.geometric_normal, v)[:, None], out, torch.zeros_like(out))
+        return px.scatter(out)

@@ -1,0 +1,172 @@
+"""kautz_mccool_iso (survey §7.3.4, Eq. 24-28): exact case, convergence, reference bound, batching,
+stress, supports."""
+
+import copy
+import functools
+
+import pytest
+import torch
+
+import shadelab as sl
+from shadelab.reference import render_reference
+from techniques.common import pixel_frame
+from techniques.registry import technique
+
+SKY = {"type": "sky", "sun_elevation_deg": 35, "sun_azimuth_deg": 40, "sun_radius_deg": 6,
+       "sun_radiance": [30, 29, 26], "turbidity": 3, "resolution": [128, 64]}
+BP = {"type": "blinn_phong", "kd": [0.1, 0.25, 0.4], "ks": [0.5, 0.5, 0.5], "exponent": 30}
+CT = {"type": "cook_torrance", "kd": [0.05, 0.05, 0.05], "ks": [1, 1, 1], "roughness": 0.3,
+      "f0": [0.95, 0.64, 0.54]}
+SCENE = {"objects": [{"geometry": {"type": "sphere", "subdivisions": 3, "radius": 0.8}, "material": BP}],
+         "lights": [{"type": "environment", "map": SKY, "rotate_deg": 20}],
+         "cameras": [{"position": [0, 0.5, 3.0]}, {"position": [2.2, 1.0, 2.0]}],
+         "shadows": False}
+
+
+def _scene(**changes):
+    spec = copy.deepcopy(SCENE)
+    spec.update(changes)
+    return sl.load_scene(spec)
+
+
+@functools.lru_cache(maxsize=None)
+def _probe_error(variant, res):
+    """relMSE (reference noise subtracted) and the noise, on the probe at 32 x 24, spp 256 (cached:
+    the convergence and bound tests share precomputes)."""
+    scene = _scene()
+    gb = sl.rasterize(scene, 32, 24)
+    ref = render_reference(scene, gb, spp=256, seed=0)
+    fg = gb.mask
+    y = ref.radiance[fg]
+    noise = float((ref.variance[fg] / (y * y + 0.01)).mean())
+    tech = technique("kautz_mccool_iso", variant=variant, resolution=res)
+    return _rel(tech.shade(gb, scene, tech.precompute(scene))[fg], y) - noise, noise
+
+
+def _rel(x, y):
+    return float(((x - y) ** 2 / (y * y + 0.01)).mean())
+
+
+@pytest.mark.parametrize("variant", ["3d", "2d"])
+def test_modified_phong_under_constant_light_is_closed_form(variant):
+    """modified_phong's lobe k_s (N+2)/(2 pi) (r.l)^N is radially symmetric about r: the fit is exact
+    (fit error ~0) and, under a constant L0, the technique must give k_d L0 + k_s L0 (N+2)/(N+1) (n.r):
+    the whole lobe integrated (also below the horizon) times the (n.r) moved out of the integral."""
+    L0, n = 2.0, 20.0
+    mat = {"type": "modified_phong", "kd": [0.3, 0.2, 0.1], "ks": [0.5, 0.5, 0.5], "exponent": n}
+    spec = copy.deepcopy(SCENE)
+    spec["objects"][0]["material"] = mat
+    spec["lights"] = [{"type": "environment", "map": {"type": "constant", "radiance": [L0] * 3,
+                                                      "resolution": [64, 32]}}]
+    scene = sl.load_scene(spec)
+    gb = sl.rasterize(scene, 32, 24)
+    tech = technique("kautz_mccool_iso", variant=variant, resolution=8, slices=4)
+    state = tech.precompute(scene)
+    assert float(state["objects"]["0"]["fit_error"].max()) < 1e-3
+    img = tech.shade(gb, scene, state)
+    px = gb.pixels()
+    c = (pixel_frame(px).n * px.view).sum(-1).clamp(0, 1).double()
+    want = torch.tensor(mat["kd"], dtype=torch.float64) * L0 + 0.5 * L0 * (n + 2) / (n + 1) * c[:, None]
+    got = img[gb.mask].double()
+    rel = (got - want).abs() / want
+    assert rel.max() < 0.01, float(rel.max())   # table interpolation and the source's quadrature
+
+
+def test_converges_along_resolution():
+    """Nested refinement of the map (8 -> 16 -> 32): against the reference never worse beyond its
+    noise, and strictly better from 8 to 32 (at 8 the paraboloid texels, ~0.5 rad, are wider than
+    the N = 30 lobe)."""
+    errs, noises = zip(*(_probe_error("3d", res) for res in (8, 16, 32)))
+    noise = noises[0]
+    # the three images are scored against the same reference, so its noise enters each relMSE
+    # alike: 3x the noise bounds "never worse", 1x the noise "strictly better" (measured 4.25e-3,
+    # 2.85e-3, 2.85e-3 with noise 7.2e-4: the fit's error is the floor from 16 on)
+    assert errs[1] <= errs[0] + 3 * noise and errs[2] <= errs[1] + 3 * noise, (errs, noise)
+    assert errs[2] < errs[0] - noise, (errs, noise)
+
+
+@pytest.mark.parametrize("variant,bound", [("3d", 0.006), ("2d", 0.006)])
+def test_error_against_reference(variant, bound):
+    """Blinn-Phong N = 30 under sun and sky at resolution 32: measured relMSE (noise subtracted)
+    2.85e-3 (3d) and 3.2e-3 (2d); the bound is ~2x the larger: the fit's radial-symmetry error and the
+    (n.l) -> (n.r) approximation dominate, not the reference's noise (7e-4)."""
+    err, _ = _probe_error(variant, 32)
+    assert err < bound, err
+
+
+def test_two_d_lobes_approach_three_d_fit():
+    """Adding lobes to the 2D fit (rank-K least squares, nested) never raises its fit error, and a
+    coloured Cook-Torrance fit is per channel."""
+    scene = _scene(objects=[{"geometry": {"type": "sphere", "subdivisions": 2}, "material": CT}])
+    from techniques.kautz_mccool_iso import fit_material
+    mat = scene.objects[0].material
+    errs = [float(fit_material(mat, "2d", k, 8)["fit_error"].mean()) for k in (1, 2, 3)]
+    e3 = float(fit_material(mat, "3d", 1, 8)["fit_error"].mean())
+    assert errs[0] >= errs[1] - 1e-9 >= errs[2] - 2e-9 >= e3 - 3e-9, (errs, e3)
+    fe = fit_material(mat, "3d", 1, 8)["fit_error"]
+    assert not torch.allclose(fe[0], fe[2])                     # the channels differ (coloured f0)
+
+
+def test_single_and_batched_cameras_agree():
+    scene = _scene()
+    tech = technique("kautz_mccool_iso", resolution=8, slices=4)
+    state = tech.precompute(scene)
+    both = tech.shade(sl.rasterize(scene, 24, 18), scene, state)
+    for b in range(2):
+        s1 = _scene(cameras=[SCENE["cameras"][b]])
+        assert torch.allclose(tech.shade(sl.rasterize(s1, 24, 18), s1, state)[0], both[b], rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("material,scale", [
+    ({"type": "blinn_phong", "exponent": 1.0}, 1e-6), ({"type": "blinn_phong", "exponent": 1e4}, 1e6),
+    ({"type": "cook_torrance", "roughness": 1e-3}, 1.0), ({"type": "cook_torrance", "roughness": 1.0}, 1e6)])
+def test_stress_inputs_stay_finite_and_dtypes_agree(material, scale):
+    """Grazing views (a camera skimming the sphere's rim), extreme exponents and roughness, radiance
+    scales 1e-6..1e6; float32 and float64 G-buffers agree."""
+    spec = copy.deepcopy(SCENE)
+    spec["objects"][0]["material"] = material
+    spec["lights"] = [{"type": "environment", "map": SKY, "scale": scale}]
+    spec["cameras"] = [{"position": [0, 0, 3]}, {"position": [0, 0.805, 3], "look_at": [0, 0.805, 0]}]
+    scene = sl.load_scene(spec)
+    tech = technique("kautz_mccool_iso", resolution=8, slices=4)
+    state = tech.precompute(scene)
+    img32 = tech.shade(sl.rasterize(scene, 24, 18), scene, state)
+    img64 = tech.shade(sl.rasterize(scene, 24, 18, dtype=torch.float64), scene, state)
+    assert img32.dtype == torch.float32 and img64.dtype == torch.float64
+    assert torch.isfinite(img32).all() and (img32 >= 0).all()
+    assert torch.allclose(img32.double(), img64, rtol=1e-3, atol=1e-5 * scale)
+
+
+def test_unsupported_scenes_say_why():
+    tech = technique("kautz_mccool_iso")
+    spec = copy.deepcopy(SCENE)
+    spec["objects"][0]["material"] = {"type": "banks"}
+    assert "banks" in tech.supports(sl.load_scene(spec))
+    spec["objects"][0]["material"] = {"type": "ward", "alpha_x": 0.1, "alpha_y": 0.3}
+    assert "anisotropic" in tech.supports(sl.load_scene(spec))
+    spec = copy.deepcopy(SCENE)
+    spec["lights"] = [{"type": "point", "position": [1, 2, 3], "intensity": [1, 1, 1]}]
+    assert "environment" in tech.supports(sl.load_scene(spec))
+    with pytest.raises(ValueError, match="variant"):
+        technique("kautz_mccool_iso", variant="4d")
+    with pytest.raises(ValueError, match="lobes"):
+        technique("kautz_mccool_iso", variant="3d", lobes=2)
+    with pytest.raises(ValueError, match="resolution"):
+        technique("kautz_mccool_iso", resolution=1)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("variant", ["3d", "2d"])
+def test_full_resolution_range(variant):
+    scene = _scene()
+    gb = sl.rasterize(scene, 48, 36)
+    ref = render_reference(scene, gb, spp=512, seed=0)
+    fg = gb.mask
+    y = ref.radiance[fg]
+    noise = float((ref.variance[fg] / (y * y + 0.01)).mean())
+    errs = []
+    for res in (8, 16, 32, 64):
+        tech = technique("kautz_mccool_iso", variant=variant, resolution=res)
+        errs.append(_rel(tech.shade(gb, scene, tech.precompute(scene))[fg], y) - noise)
+    assert all(b <= a + 3 * noise for a, b in zip(errs, errs[1:])), errs
+    assert errs[-1] < errs[0], errs
