@@ -21,6 +21,16 @@ scenes:
   sbrdf_sphere: scenes/sbrdf_sphere.yaml
   heightfield_grazing: scenes/heightfield_grazing.yaml
   heightfield_bounce: scenes/heightfield_bounce.yaml
+  env_mirror_teapot_studio: scenes/env_mirror_teapot_studio.yaml
+  env_mirror_sphere_sky: scenes/env_mirror_sphere_sky.yaml
+  env_diffuse_sphere_studio: scenes/env_diffuse_sphere_studio.yaml
+  env_diffuse_bumpy_sh: scenes/env_diffuse_bumpy_sh.yaml
+  envphong_sphere_sky: scenes/envphong_sphere_sky.yaml
+  envphong_fresnel_studio: scenes/envphong_fresnel_studio.yaml
+  envphong_lafortune_mixed: scenes/envphong_lafortune_mixed.yaml
+  envview_teapot_sky: scenes/envview_teapot_sky.yaml
+  envfit_spheres_sky: scenes/envfit_spheres_sky.yaml
+  envfit_banks_torus_studio: scenes/envfit_banks_torus_studio.yaml
 techniques:
   - {type: phong_per_pixel, scenes: [teapot_point, vase_file, spheres_occlusion]}
   - {type: opengl_gouraud, scenes: [teapot_point]}
@@ -40,6 +50,18 @@ techniques:
   - {type: horizon_map, azimuths: {sweep: [8, 32]}, scenes: [heightfield_grazing]}
   - {type: horizon_ellipse, resolution: {sweep: [16, 64]}, scenes: [heightfield_grazing]}
   - {type: heightfield_interreflection, directions: {sweep: [16, 64]}, scenes: [heightfield_bounce]}
+  # §7.1-7.3: prefiltered environment maps
+  - {type: env_specular, parameterization: cube, resolution: {sweep: [16, 128]}, scenes: [env_mirror_teapot_studio]}
+  - {type: env_specular, parameterization: paraboloid, resolution: {sweep: [16, 128]}, scenes: [env_mirror_sphere_sky]}
+  - {type: env_diffuse, resolution: {sweep: [4, 16]}, scenes: [env_diffuse_sphere_studio, env_diffuse_bumpy_sh]}
+  - {type: env_phong, resolution: {sweep: [8, 32]}, scenes: [envphong_sphere_sky]}
+  - {type: env_phong, variant: fresnel, resolution: {sweep: [8, 32]}, scenes: [envphong_fresnel_studio]}
+  - {type: mcallister_lafortune_env, levels: {sweep: [1, 3]}, scenes: [envphong_lafortune_mixed]}
+  - {type: cabral_rsibr, resolution: 32, grid: [64, 32], views: {sweep: [12, 162]}, scenes: [envview_teapot_sky]}
+  - {type: latta_kolb, views: 162, samples: 16, grid: [64, 32], resolution: {sweep: [4, 16]}, scenes: [envview_teapot_sky]}
+  - {type: kautz_mccool_iso, variant: 2d, resolution: {sweep: [8, 32]}, scenes: [envfit_spheres_sky]}
+  - {type: kautz_mccool_iso, variant: 3d, resolution: 8, scenes: [envfit_spheres_sky]}
+  - {type: banks_env, resolution: {sweep: [4, 8]}, scenes: [envfit_banks_torus_studio]}
 metrics: [rmse, relmse, bias, psnr, ssim]
 output: {dir: runs/ci, images: true}
 timing: {repeats: 5, warmup: 1, threads: 1}
