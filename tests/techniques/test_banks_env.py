@@ -167,3 +167,21 @@ def test_full_resolution_range_against_eq32():
         tech = technique("banks_env", resolution=res)
         errs.append(_rel(tech.shade(gb, scene, tech.precompute(scene))[gb.mask], y))
     assert all(b < a for a, b in zip(errs, errs[1:])), errs
+
+
+def test_anisotropy_follows_the_g_buffer_tangent():
+    """Certain anisotropic (Figure 11): the map is indexed by the tangent, so it agrees with Eq. 32 for
+    the torus's own fibres and not for fibres turned 90 degrees about the normal (b in place of t)."""
+    scene = _scene()
+    gb = sl.rasterize(scene, 32, 24)
+    tech = technique("banks_env", resolution=16)
+    img = tech.shade(gb, scene, tech.precompute(scene))[gb.mask]
+    own = _oracle(scene, gb)
+    px = gb.pixels()
+    fr = pixel_frame(px)
+    mat = scene.objects[0].material
+    turned = EF.banks_eq32_split(EF.environment_of(scene), fr.b, px.view, fr.n, float(mat.params["exponent"][0]),
+                                 mat.params["kd"], mat.params["ks"])
+    e_own = _rel(img, (own["front"] + own["behind"]).float())
+    e_turned = _rel(img, (turned["front"] + turned["behind"]).float())
+    assert e_own < 0.005 and e_turned > 20 * e_own, (e_own, e_turned)   # measured 1.5e-3 and 2.31
