@@ -266,21 +266,26 @@ def load_experiment(source: str | Path | dict, out_dir: str | Path | None = None
 
     scene_points: list[ScenePoint] = []
     seen: set[tuple[str, str]] = set()
+    # The grid is the product of every axis, but a scene point depends only on the global axes and its
+    # own scene's: each (scene, its values) is built once, the first time it appears, and a sweep over
+    # several scenes never copies the whole experiment per grid point (13^3 x 2^3 points once did).
     for assignment in _axes(doc, ctx):
-        point_doc = copy.deepcopy(doc)
-        for p, value in assignment:
-            _set_path(point_doc, _split(p), value, ctx.key("sweep").key(p), base)
-        w, h = Vector(2, Integer(ge=1, le=8192)).check(point_doc.get("resolution", spec["resolution"]),
-                                                       ctx.key("resolution"))
-        global_params = {p: v for p, v in assignment if not p.startswith("scenes.")}
-        for name, entry in point_doc["scenes"].items():
-            mine = {p: v for p, v in assignment if p.startswith(f"scenes.{name}.")}
-            params = dict(global_params, **mine)
+        global_assign = [(p, v) for p, v in assignment if not p.startswith("scenes.")]
+        global_params = dict(global_assign)
+        for name in scenes:
+            mine = [(p, v) for p, v in assignment if p.startswith(f"scenes.{name}.")]
+            params = dict(global_params, **dict(mine))
             key = (name, canonical_json(params))
             if key in seen:
                 continue
             seen.add(key)
-            scene = _load_scene_entry(name, entry, base, src)
+            point_doc = {k: copy.deepcopy(doc[k]) for k in ("resolution", "reference") if k in doc}
+            point_doc["scenes"] = {name: copy.deepcopy(scenes[name])}
+            for p, value in global_assign + mine:
+                _set_path(point_doc, _split(p), value, ctx.key("sweep").key(p), base)
+            w, h = Vector(2, Integer(ge=1, le=8192)).check(point_doc.get("resolution", spec["resolution"]),
+                                                           ctx.key("resolution"))
+            scene = _load_scene_entry(name, point_doc["scenes"][name], base, src)
             scene_points.append(ScenePoint(len(scene_points), name, params, scene, int(w), int(h)))
     out = Path(out_dir) if out_dir else Path((spec.get("output") or {}).get("dir") or f"runs/{spec['name']}")
     return Experiment(name=spec["name"], source=src, spec=spec, scene_points=scene_points,

@@ -206,3 +206,21 @@ def test_parallel_executors_give_the_same_rows_as_inline(tmp_path, executor):
                            progress=False)
     keys = ["scene", "scene_params", "technique", "params", "status", "reason", "relmse", "rmse", "psnr", "ref_noise"]
     assert [{k: r.get(k) for k in keys} for r in other.rows] == [{k: r.get(k) for k in keys} for r in inline.rows]
+
+
+def test_a_grid_over_several_scenes_builds_each_scene_point_once(monkeypatch):
+    """Axes of different scenes multiply into a grid, but a scene point depends only on its own axes:
+    the expansion must apply each point's values once, not once per grid point (13^3 x 2^3 grid points
+    took minutes to expand, in every worker, before any row ran)."""
+    import shadelab.experiment as E
+    calls = []
+    real = E._set_path
+    monkeypatch.setattr(E, "_set_path", lambda *a, **k: (calls.append(a[1]), real(*a, **k))[1])
+    values = [10, 20, 30, 40, 50, 60]
+    doc = _experiment(sweep={f"scenes.{n}.objects.0.material.exponent": values for n in ("a", "b")})
+    e = load_experiment(doc, out_dir="unused")
+    assert [sp.name for sp in e.scene_points[:3]] == ["a", "b", "c"] and len(e.scene_points) == 13
+    assert [sp.scene.objects[0].material.params["exponent"].item() for sp in e.scene_points[:2]] == [10, 10]
+    assert sorted(sp.scene.objects[0].material.params["exponent"].item() for sp in e.scene_points
+                  if sp.name == "b") == values
+    assert len(calls) == 12                                  # one assignment per swept scene point, not 6^2 x 2
