@@ -1,6 +1,6 @@
 # Group "envfit" (survey §7.3.4 [35], §7.3.6 [39]): kautz_mccool_iso and banks_env along their knobs on
 # the scenes that suit them (each technique skips the others' scenes with its reason).
-# Run: SHADELAB_CACHE=/tmp/envfit_cache OMP_NUM_THREADS=1 .venv/bin/shadelab run configs/sweeps/envmap_envfit.yaml --out /tmp/envfit_run
+# Run: .venv/bin/shadelab run configs/sweeps/envmap_envfit.yaml --out runs/envmap_envfit
 name: envmap_envfit
 resolution: [96, 72]
 reference: {spp: 128, seed: 0, replicas: 8}
@@ -23,5 +23,5 @@ techniques:
   - {type: banks_env, resolution: {sweep: [4, 8, 16, 32]},
      scenes: [envfit_banks_torus_studio, envfit_banks_torus_studio_shadowed]}
 metrics: [rmse, relmse, bias, flip, ssim]
-output: {dir: /tmp/envfit_run, images: false}
+output: {dir: runs/envmap_envfit, images: true}
 timing: {repeats: 5, warmup: 1, threads: 1}

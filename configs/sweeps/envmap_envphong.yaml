@@ -5,7 +5,7 @@
 # along its map resolution on the anisotropic one). The probes have shadows off
 # (neither technique self-shadows); envphong_shadowed keeps its shadows: there the error includes the
 # sphere's missing shadow on the ground.
-# Run: SHADELAB_CACHE=/tmp/envphong_cache OMP_NUM_THREADS=1 .venv/bin/shadelab run configs/sweeps/envmap_envphong.yaml --out /tmp/envphong_run
+# Run: .venv/bin/shadelab run configs/sweeps/envmap_envphong.yaml --out runs/envmap_envphong
 name: envmap_envphong
 resolution: [96, 72]
 reference: {spp: 128, seed: 0, replicas: 8}

@@ -6,7 +6,7 @@
 #     the self-occlusion env_diffuse misses), a bumpy sphere under a band-limited SH field.
 # env_specular sweeps `resolution` once per parameterisation (latlong [R, 2R], cube 6 x R^2, sphere
 # R^2, paraboloid 2 x R^2; scripts/repro_env_parameterizations.py compares them at equal texel counts).
-# Run: SHADELAB_CACHE=/tmp/envspec_cache OMP_NUM_THREADS=1 .venv/bin/shadelab run configs/sweeps/envmap_envspec.yaml --out /tmp/envspec_run
+# Run: .venv/bin/shadelab run configs/sweeps/envmap_envspec.yaml --out runs/envmap_envspec
 name: envmap_envspec
 resolution: [96, 72]
 reference: {spp: 128, seed: 0, replicas: 8}

@@ -4,7 +4,7 @@
 # Ward bumpy sphere under the sky (shadows off: the techniques claim no self-shadowing), and the teapot
 # on a ground WITH shadows, which shows what they miss. cabral_rsibr also runs its `rotation` warp,
 # latta_kolb its (non-[44]) 4th factor T(n . v).
-# Run: SHADELAB_CACHE=/tmp/envview_cache OMP_NUM_THREADS=1 .venv/bin/shadelab run configs/sweeps/envmap_envview.yaml --out /tmp/envview_run
+# Run: .venv/bin/shadelab run configs/sweeps/envmap_envview.yaml --out runs/envmap_envview
 name: envmap_envview
 resolution: [96, 72]
 reference: {spp: 128, seed: 0, replicas: 8}

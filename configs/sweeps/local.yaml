@@ -9,7 +9,7 @@
 #   - heightfield_grazing / heightfield_bounce: the bump self-shadowing and interreflection rows on real
 #     height fields, where the shadowed (one-bounce) reference is exact;
 #   - shadow_probe_point / shadow_probe_sun: a ground plane with objects for the shadow rows.
-# Run: .venv/bin/shadelab run configs/sweeps/local.yaml --out runs/local   (700 rows, about 6 min on 2 cores)
+# Run: .venv/bin/shadelab run configs/sweeps/local.yaml --out runs/local
 name: local
 resolution: [96, 72]
 reference: {spp: 128, seed: 0, replicas: 8}

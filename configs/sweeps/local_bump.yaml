@@ -5,7 +5,7 @@
 # - mcallister_sbrdf (§6.3.2 [50]) along its Lafortune lobes, on the checkered anisotropic Ward sphere
 #   and on the bumped Blinn-Phong plane (lobes fitted to Blinn-Phong, shading on the bumped normal).
 # bump_blinn_phong skips the Ward sphere (it needs blinn_phong materials).
-# Run: OMP_NUM_THREADS=1 .venv/bin/shadelab run configs/sweeps/local_bump.yaml --out /tmp/bump_run
+# Run: .venv/bin/shadelab run configs/sweeps/local_bump.yaml --out runs/local_bump
 name: local_bump
 resolution: [96, 72]
 reference: {spp: 128, seed: 0, replicas: 8}

@@ -3,7 +3,7 @@
 # plus the starter teapot scene (Blinn-Phong teapot on a Lambertian ground). The techniques cast no
 # shadows: the probes have shadows off; the teapot scene keeps its shadows, so there the error includes
 # the missing shadow of the teapot on the ground.
-# Run: OMP_NUM_THREADS=1 .venv/bin/shadelab run configs/sweeps/local_factor.yaml --out /tmp/factor_run
+# Run: .venv/bin/shadelab run configs/sweeps/local_factor.yaml --out runs/local_factor
 name: local_factor
 resolution: [96, 72]
 reference: {spp: 128, seed: 0, replicas: 8}

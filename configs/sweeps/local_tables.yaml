@@ -1,5 +1,5 @@
 # Group "tables" (survey §6.2.2 [27, 29], §6.3.2 [37]): each technique along its knob on its probe scene.
-# Run: OMP_NUM_THREADS=1 .venv/bin/shadelab run configs/sweeps/local_tables.yaml --out /tmp/tables_run
+# Run: .venv/bin/shadelab run configs/sweeps/local_tables.yaml --out runs/local_tables
 # Techniques that cannot serve a scene are skipped with their reason (each probe suits one technique).
 name: local_tables
 resolution: [96, 72]
@@ -16,5 +16,5 @@ techniques:
   - {type: heidrich_seidel_banks, resolution: {sweep: [8, 16, 32, 64, 128, 256]}}
   - {type: kautz_seidel_sv, resolution: {sweep: [8, 16, 32, 64, 128, 256, 512]}, precision: {sweep: [8bit, float32]}}
 metrics: [rmse, relmse, bias, psnr, ssim]
-output: {dir: /tmp/tables_run, images: false}
+output: {dir: runs/local_tables, images: true}
 timing: {repeats: 5, warmup: 1, threads: 1}

@@ -3,7 +3,7 @@
 # here in the scenes (zipped: level i of every scene together); vertex_interreflection sweeps
 # `directions` on the diffuse corner (scored against the reference with shadows and one bounce).
 # phong_per_pixel is the exact per-pixel baseline on the Blinn-Phong teapot.
-# Run: OMP_NUM_THREADS=1 .venv/bin/shadelab run configs/sweeps/local_vertex.yaml --out /tmp/vertex_run
+# Run: .venv/bin/shadelab run configs/sweeps/local_vertex.yaml --out runs/local_vertex
 # Techniques that cannot serve a scene are skipped with their reason.
 name: local_vertex
 resolution: [96, 72]
@@ -24,5 +24,5 @@ techniques:
   - {type: vertex_analytic}
   - {type: vertex_interreflection, directions: {sweep: [4, 16, 64, 256]}}
 metrics: [rmse, relmse, bias, psnr, ssim]
-output: {dir: /tmp/vertex_run, images: false}
+output: {dir: runs/local_vertex, images: true}
 timing: {repeats: 5, warmup: 1, threads: 1}
