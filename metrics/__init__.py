@@ -18,10 +18,10 @@ Definitions (all over the foreground pixels of all cameras together and all thre
 from .display import REC709, luminance, reference_p99, tonemap
 from .error_maps import ERROR_MAP_SCALES, apply_colormap, error_map, write_error_maps, write_images
 from .plots import AXIS_LABELS, curve_names, knob_order, pareto_front, plot_time_vs_error, scene_point_rows
-from .scores import KNOWN_METRICS, RELMSE_EPS, TABLE_METRICS, compare, flip_exposures, flip_map, ssim_map
+from .scores import KNOWN_METRICS, RELMSE_EPS, TABLE_METRICS, compare, relmse, flip_exposures, flip_map, ssim_map
 from .tables import RESULT_COLUMNS, format_cell, markdown_table, write_csv
 
-__all__ = ["compare", "KNOWN_METRICS", "TABLE_METRICS", "RELMSE_EPS", "flip_map", "flip_exposures", "ssim_map",
+__all__ = ["compare", "relmse", "KNOWN_METRICS", "TABLE_METRICS", "RELMSE_EPS", "flip_map", "flip_exposures", "ssim_map",
            "tonemap", "reference_p99", "luminance", "REC709",
            "error_map", "apply_colormap", "write_error_maps", "write_images", "ERROR_MAP_SCALES",
            "write_csv", "markdown_table", "format_cell", "RESULT_COLUMNS",

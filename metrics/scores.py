@@ -62,8 +62,21 @@ import torch
 
 from .display import luminance, reference_p99, tonemap
 
-__all__ = ["compare", "KNOWN_METRICS", "TABLE_METRICS", "flip_map", "flip_exposures", "ssim_map",
+__all__ = ["compare", "relmse", "KNOWN_METRICS", "TABLE_METRICS", "flip_map", "flip_exposures", "ssim_map",
            "RELMSE_EPS", "SSIM_WINDOW"]
+
+def relmse(x: torch.Tensor, y: torch.Tensor, mask: torch.Tensor, variance: torch.Tensor | None = None) -> float:
+    """mean((x - y)^2 / (y^2 + 0.01)) over ``mask``'s pixels and all channels, in float64, minus the
+    reference's noise mean(variance / (y^2 + 0.01)) when ``variance`` is given: the signed, unbiased
+    estimate that :func:`compare` clamps at 0 (tests compare it along knobs, so it is not clamped).
+    ``x``, ``y``, ``variance``: ``[B, H, W, C]``; ``mask``: ``[B, H, W]`` bool."""
+    xf, yf = x[mask].double(), y[mask].double()
+    w = 1.0 / (yf * yf + RELMSE_EPS)
+    e = ((xf - yf) ** 2 * w).mean()
+    if variance is not None:
+        e = e - (variance[mask].double() * w).mean()
+    return float(e)
+
 
 #: Every name ``compare`` can return, in the order it returns them.
 KNOWN_METRICS = ("rmse", "relmse", "mae", "max_abs", "bias", "psnr", "ssim", "flip", "ldr_flip", "ref_noise",

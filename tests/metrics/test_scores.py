@@ -287,3 +287,16 @@ def test_aces_xmax_reaches_085():
     c = scores._ACES
     x = scores._aces_xmax()
     assert (c[0] * x * x + c[1] * x + c[2]) / (c[3] * x * x + c[4] * x + c[5]) == pytest.approx(0.85, abs=1e-12)
+
+
+def test_relmse_is_compares_estimate_unclamped():
+    """metrics.relmse is the noise-subtracted relMSE that compare reports, signed (not clamped at 0)."""
+    g = torch.Generator().manual_seed(3)
+    y = torch.rand(2, 6, 5, 3, generator=g, dtype=torch.float64) + 0.1
+    x = y + 0.05 * torch.randn(2, 6, 5, 3, generator=g, dtype=torch.float64)
+    mask = torch.rand(2, 6, 5, generator=g) > 0.3
+    var = torch.full_like(y, 1e-4)
+    want = float((((x - y) ** 2 - var) / (y * y + 0.01))[mask].mean())
+    assert abs(metrics.relmse(x, y, mask, var) - want) < 1e-12
+    assert abs(metrics.relmse(x, y, mask, var) - metrics.compare(x, y, mask, var)["relmse"]) < 1e-9
+    assert metrics.relmse(y, y, mask, var) < 0                      # pure noise: negative, unclamped

@@ -9,6 +9,7 @@ import torch
 import shadelab as sl
 from shadelab.reference import render_reference
 from shadelab.scene import read_yaml
+from metrics import relmse
 from techniques.common import direct_delta
 from techniques.registry import technique
 
@@ -17,13 +18,6 @@ PROBE = ROOT / "configs/scenes/tables_banks_torus.yaml"
 W, H = 64, 48
 
 
-def relmse(x, y, mask, var=None):
-    """mean((x - y)^2/(y^2 + 0.01)) over the foreground, minus the reference noise when ``var`` is given."""
-    x, y = x[mask].double(), y[mask].double()
-    e = ((x - y) ** 2 / (y * y + 0.01)).mean()
-    if var is not None:
-        e = e - (var[mask].double() / (y * y + 0.01)).mean()
-    return float(e)
 
 
 def exact(gb, scene):

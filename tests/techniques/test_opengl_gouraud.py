@@ -9,6 +9,7 @@ import torch
 import shadelab as sl
 from shadelab.reference import render_reference
 from shadelab.scene import content_hash
+from metrics import relmse
 from techniques._vertex import interpolate_per_camera, vertex_direct
 from techniques.registry import technique
 
@@ -22,13 +23,6 @@ SCENE = {"objects": [{"geometry": {"type": "teapot", "subdivisions": 2},
          "shadows": False}
 
 
-def relmse(x, y, mask, var=None):
-    """mean((x - y)^2 / (y^2 + 0.01)) over the foreground, minus the reference's noise."""
-    xf, yf = x[mask].double(), y[mask].double()
-    e = ((xf - yf) ** 2 / (yf ** 2 + 0.01)).mean()
-    if var is not None:
-        e = e - (var[mask].double() / (yf ** 2 + 0.01)).mean()
-    return float(e)
 
 
 def teapot_alone(subdivisions, exponent=60.0, cameras=None):

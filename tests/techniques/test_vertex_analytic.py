@@ -10,6 +10,7 @@ import torch
 import shadelab as sl
 from shadelab.reference import render_reference
 from shadelab.scene import content_hash
+from metrics import relmse
 from techniques.common import direct_delta
 from techniques.registry import technique
 
@@ -25,13 +26,6 @@ def probe_spec(subdivisions=None) -> dict:
     return spec
 
 
-def relmse(x, y, mask, var=None):
-    """mean((x - y)^2 / (y^2 + 0.01)) over the foreground, minus the reference's noise."""
-    xf, yf = x[mask].double(), y[mask].double()
-    e = ((xf - yf) ** 2 / (yf ** 2 + 0.01)).mean()
-    if var is not None:
-        e = e - (var[mask].double() / (yf ** 2 + 0.01)).mean()
-    return float(e)
 
 
 def exact(gb, scene):

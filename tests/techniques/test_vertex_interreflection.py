@@ -12,6 +12,7 @@ import shadelab as sl
 from shadelab import shapes
 from shadelab.reference import render_reference
 from shadelab.scene import content_hash
+from metrics import relmse
 from techniques.registry import technique
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -28,13 +29,6 @@ def probe_spec(subdivisions=3) -> dict:
     return spec
 
 
-def relmse(x, y, mask, var=None):
-    """mean((x - y)^2 / (y^2 + 0.01)) over the foreground, minus the reference's noise."""
-    xf, yf = x[mask].double(), y[mask].double()
-    e = ((xf - yf) ** 2 / (yf ** 2 + 0.01)).mean()
-    if var is not None:
-        e = e - (var[mask].double() / (yf ** 2 + 0.01)).mean()
-    return float(e)
 
 
 def noise(ref, mask):
