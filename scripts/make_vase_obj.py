@@ -10,7 +10,7 @@ from pathlib import Path
 
 import torch
 
-from shadelab.shapes import parametric_mesh
+from shadelab.geometry.shapes import parametric_mesh
 
 
 def profile(uv: torch.Tensor) -> torch.Tensor:

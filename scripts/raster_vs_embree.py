@@ -12,7 +12,7 @@ import sys
 import torch
 
 import shadelab as sl
-from shadelab.rays import RayScene
+from shadelab.geometry.rays import RayScene
 
 SCENE = {
     "objects": [

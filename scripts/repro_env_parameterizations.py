@@ -28,7 +28,7 @@ sys.path.insert(0, str(ROOT))
 import torch  # noqa: E402
 
 import shadelab as sl  # noqa: E402
-from shadelab.reference import render_reference  # noqa: E402
+from shadelab.reference.renderer import render_reference  # noqa: E402
 from techniques import _prefilter as P  # noqa: E402
 from techniques.registry import technique  # noqa: E402
 
@@ -72,7 +72,7 @@ def main(argv=None) -> int:
     # View-independent reading ([28]'s argument): the resampled map's lookup against the source's over
     # directions uniform on the sphere (no camera favours any part of the map; the images above are
     # seen from around +Z, where the sphere map, centred on +Z, is sampled best).
-    from shadelab.lights import scene_lights
+    from shadelab.lighting.lights import scene_lights
     g = torch.Generator().manual_seed(0)
     dirs = torch.randn(args.sphere_samples, 3, generator=g, dtype=torch.float64)
     dirs = dirs / dirs.norm(dim=1, keepdim=True)

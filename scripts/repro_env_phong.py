@@ -29,8 +29,8 @@ import torch
 import shadelab as sl
 from metrics import compare
 from shadelab.brdf.albedo import directional_albedo
-from shadelab.envmap import EnvMap
-from shadelab.reference import render_reference
+from shadelab.lighting.envmap import EnvMap
+from shadelab.reference.renderer import render_reference
 from techniques import _envlobe as EL
 from techniques import _prefilter as PF
 from techniques.common import pixel_frame

@@ -21,7 +21,7 @@ import time
 import torch
 
 import shadelab as sl
-from shadelab.reference import render_reference
+from shadelab.reference.renderer import render_reference
 from techniques.registry import technique
 
 BASE = {"lights": [{"type": "point", "position": [2, 3, 2], "intensity": [20, 20, 20]}],

@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import shadelab as sl  # noqa: E402
-from shadelab.reference import render_reference  # noqa: E402
+from shadelab.reference.renderer import render_reference  # noqa: E402
 from techniques.registry import technique  # noqa: E402
 
 LIGHTS = {

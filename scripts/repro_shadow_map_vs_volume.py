@@ -25,9 +25,9 @@ from pathlib import Path
 import torch
 
 import shadelab as sl
-from shadelab.lights import incident
-from shadelab.rays import RayScene
-from shadelab.reference import render_reference
+from shadelab.lighting.lights import incident
+from shadelab.geometry.rays import RayScene
+from shadelab.reference.renderer import render_reference
 from techniques.common import delta_lights
 from techniques.registry import technique
 

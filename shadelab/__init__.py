@@ -11,9 +11,10 @@ The public surface (DESIGN.md's data path)::
     scores = sl.compare(img, ref.radiance, gb.mask, ref.variance)
 """
 
-from .errors import ConfigError, ShadelabError
-from .raster import CHANNELS, GBuffer, rasterize
-from .scene import Scene, load_scene
+from shadelab.errors import ConfigError, ShadelabError
+from shadelab.raster.gbuffer import CHANNELS, GBuffer
+from shadelab.raster.rasterize import rasterize
+from shadelab.scene import Scene, load_scene
 
 __version__ = "0.1.0"
 
@@ -22,8 +23,8 @@ __all__ = ["ConfigError", "ShadelabError", "Scene", "load_scene", "GBuffer", "ra
 
 
 def render_reference(scene, gbuffer, spp: int = 256, seed: int = 0, **kwargs):
-    """The path-traced reference of ``gbuffer``'s pixels (:func:`shadelab.reference.render_reference`)."""
-    from .reference import render_reference as _render
+    """The path-traced reference of ``gbuffer``'s pixels (:func:`shadelab.reference.renderer.render_reference`)."""
+    from shadelab.reference.renderer import render_reference as _render
     return _render(scene, gbuffer, spp=spp, seed=seed, **kwargs)
 
 
@@ -46,13 +47,13 @@ def compare(img, ref, mask=None, ref_variance=None, metrics=None) -> dict:
 
 
 def run_experiment(source, **kwargs):
-    """Run an experiment file or dict (:func:`shadelab.runner.run_experiment`)."""
-    from .runner import run_experiment as _run
+    """Run an experiment file or dict (:func:`shadelab.lab.runner.run_experiment`)."""
+    from shadelab.lab.runner import run_experiment as _run
     return _run(source, **kwargs)
 
 
 def __getattr__(name: str):
     if name == "Reference":
-        from .reference import Reference
+        from shadelab.reference.renderer import Reference
         return Reference
     raise AttributeError(f"module 'shadelab' has no attribute {name!r}")

@@ -18,8 +18,8 @@ from typing import Any
 
 import torch
 
-from .imageio import atomic_path
-from .scene import content_hash
+from shadelab.imageio import atomic_path
+from shadelab.scene import content_hash
 
 __all__ = ["Cache", "code_version", "default_cache"]
 

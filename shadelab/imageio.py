@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ConfigError
+from shadelab.errors import ConfigError
 
 __all__ = ["read_image", "read_exr", "write_exr", "read_hdr", "write_hdr", "read_ldr", "write_png",
            "srgb_to_linear", "linear_to_srgb", "atomic_path", "HDR_SUFFIXES", "LDR_SUFFIXES"]

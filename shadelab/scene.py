@@ -23,15 +23,15 @@ from typing import Any, Mapping
 import torch
 import yaml
 
-from . import shapes
-from .brdf.catalog import LAFORTUNE_LOBE, MODELS
-from .camera import Camera
-from .errors import ConfigError
-from .imageio import HDR_SUFFIXES, LDR_SUFFIXES
-from .mesh import MESH_SUFFIXES, Mesh, load_mesh_file, transform_matrix
-from .schema import (OPTIONAL, REQUIRED, AnyOf, Boolean, Color, Ctx, FilePath, Integer, ListOf,
+from shadelab.geometry import shapes
+from shadelab.brdf.catalog import LAFORTUNE_LOBE, MODELS
+from shadelab.geometry.camera import Camera
+from shadelab.errors import ConfigError
+from shadelab.imageio import HDR_SUFFIXES, LDR_SUFFIXES
+from shadelab.geometry.mesh import MESH_SUFFIXES, Mesh, load_mesh_file, transform_matrix
+from shadelab.schema import (OPTIONAL, REQUIRED, AnyOf, Boolean, Color, Ctx, FilePath, Integer, ListOf,
                      Number, Record, Spec, String, Tagged, Vector)
-from .texture import Texture, make_texture
+from shadelab.brdf.texture import Texture, make_texture
 
 __all__ = ["load_scene", "build_mesh", "Scene", "SceneObject", "Material", "SCENE_SCHEMA", "canonical_json",
            "content_hash", "read_yaml"]

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
-from .errors import ConfigError
+from shadelab.errors import ConfigError
 
 __all__ = [
     "Ctx", "Spec", "Number", "Integer", "Vector", "Color", "String", "Boolean", "FilePath",

@@ -26,7 +26,7 @@ import math
 
 import torch
 
-from shadelab.lights import EnvironmentLight, scene_lights
+from shadelab.lighting.lights import EnvironmentLight, scene_lights
 
 from . import _prefilter as PF
 
@@ -40,7 +40,7 @@ __all__ = ["alpha_nodes", "interp_alpha", "table_kernel", "prefilter_channels", 
 # --------------------------------------------------------------------------------- the scene
 
 def environment_of(scene):
-    """The scene's environment map (an :class:`shadelab.envmap.EnvMap`, world-frame lookups)."""
+    """The scene's environment map (an :class:`shadelab.lighting.envmap.EnvMap`, world-frame lookups)."""
     envs = [lt for lt in scene_lights(scene) if isinstance(lt, EnvironmentLight)]
     return envs[0].envmap
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import torch
 
-from shadelab.lights import EnvironmentLight, scene_lights
+from shadelab.lighting.lights import EnvironmentLight, scene_lights
 
 from . import _prefilter as PF
 
@@ -43,7 +43,7 @@ def environments(scene) -> list:
 
 
 def environment_of(scene):
-    """The scene's single :class:`shadelab.envmap.EnvMap` (ValueError if there is not exactly one)."""
+    """The scene's single :class:`shadelab.lighting.envmap.EnvMap` (ValueError if there is not exactly one)."""
     envs = environments(scene)
     if len(envs) != 1:
         raise ValueError(f"expected exactly one environment light, the scene has {len(envs)}")
@@ -74,7 +74,7 @@ def lookup(parameterization: str, image: torch.Tensor, dirs: torch.Tensor, dtype
 
 def value_range(value) -> tuple[float, float]:
     """(min, max) of a material parameter: a constant tensor or a shadelab texture."""
-    from shadelab.texture import CheckerTexture, ConstantTexture, ImageTexture
+    from shadelab.brdf.texture import CheckerTexture, ConstantTexture, ImageTexture
     if isinstance(value, CheckerTexture):
         v = torch.cat([value.a.reshape(-1), value.b.reshape(-1)])
     elif isinstance(value, ImageTexture):

@@ -36,9 +36,9 @@ import math
 import torch
 
 from shadelab import brdf as brdf_module
-from shadelab.envmap import cube_coords
-from shadelab.lights import EnvironmentLight, scene_lights
-from shadelab.surface import tangent_frame
+from shadelab.lighting.envmap import cube_coords
+from shadelab.lighting.lights import EnvironmentLight, scene_lights
+from shadelab.geometry.frames import tangent_frame
 
 F64 = torch.float64
 RHO_MAX = 0.9995          # sphere-map radius clip: n . v >= 0.0316 at the rim texels
@@ -325,7 +325,7 @@ def envview_support(scene) -> str | None:
 # ------------------------------------------------------------------------------ cube maps
 
 def cube_bilinear_taps(dirs: torch.Tensor, resolution: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """The four texels and weights of :func:`shadelab.envmap.cube_lookup` (bilinear within a face,
+    """The four texels and weights of :func:`shadelab.lighting.envmap.cube_lookup` (bilinear within a face,
     clamped to its edge texels) for world directions ``[N, 3]``.
 
     Returns:

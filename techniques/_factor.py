@@ -23,10 +23,10 @@ import json
 import torch
 
 from shadelab import brdf as brdf_module
-from shadelab.lights import incident
+from shadelab.lighting.lights import incident
 
 from .common import delta_light_reason, delta_lights, pixel_frame
-from shadelab.shading import lit_side
+from shadelab.brdf.shading import lit_side
 
 __all__ = ["texel_centres", "texel_directions", "texel_solid_angle", "to_parabolic", "from_parabolic",
            "bilinear_stencil", "lookup", "upper", "clamp_difference", "material_models", "homogeneous_reason",
@@ -211,7 +211,7 @@ def eval_f(mat, wi: torch.Tensor, wo: torch.Tensor, chunk: int = 1 << 18) -> tor
 def shade_lights(gb, scene, state: dict, brdf_of) -> torch.Tensor:
     """Radiance ``[B, H, W, 3]`` in the G-buffer's dtype: for each object group of the foreground,
     sum over the point and directional lights of ``brdf_of(index, wi_l, wo_l) * E * (n . l)`` under the
-    hemisphere rule (:mod:`shadelab.shading`); ``brdf_of(i, wi_l [n, 3], wo_l [n, 3]) -> [n, 3]`` is the
+    hemisphere rule (:mod:`shadelab.brdf.shading`); ``brdf_of(i, wi_l [n, 3], wo_l [n, 3]) -> [n, 3]`` is the
     technique's approximation of f_r of the material with state index ``i`` (local frame)."""
     px = gb.pixels()
     dtype = gb.dtype

@@ -5,13 +5,13 @@ The height field
 ----------------
 A technique of this group serves two kinds of objects:
 
-1. a ``heightfield`` geometry object (shadelab/shapes.py): local point
+1. a ``heightfield`` geometry object (shadelab/geometry/shapes.py): local point
    (x, y, z) = (size (u - 1/2), amplitude h(u, v), size (1/2 - v)), world = M (x, y, z, 1) with M the
    object's transform. Its height texture is the mesh itself: the heights of its (n+1) x (n+1) vertex
    grid, n = 4 * 2^subdivisions, interpolated on the mesh's own triangles (cell diagonal from (i, j)
    to (i+1, j+1), shapes.parametric_mesh), so the height field the techniques march is exactly the
    geometry Embree traces for the reference;
-2. a ``plane`` whose material has a ``height_map`` (bump mapping, the survey's case; shadelab/bump.py):
+2. a ``plane`` whose material has a ``height_map`` (bump mapping, the survey's case; shadelab/brdf/bump.py):
    the surface the bump map stands for is P(u, v) + A h(u, v) n (A the map's amplitude, n the plane's
    unit world normal); its height texture samples the map (bilinear, repeating, as bump.py reads it)
    on an (n+1) x (n+1) grid with n the map's larger side, and the plane's own (flat) mesh serves the
@@ -37,13 +37,13 @@ from dataclasses import dataclass
 
 import torch
 
-from shadelab.lights import EnvironmentLight, scene_lights
+from shadelab.lighting.lights import EnvironmentLight, scene_lights
 
 F64 = torch.float64
 
 __all__ = ["HeightField", "height_fields", "support_reason", "bilinear", "texel_uv", "march_horizons",
            "light_local", "horizon_visibility", "quantize", "halton", "bilinear_channel", "grid_height", "texel_surface",
-           "PRECISIONS", "check_precision", "check_int"]
+           "PRECISIONS", "check_precision", "check_int", "horizon_tables", "horizon_visibility_fn"]
 
 PRECISIONS = ("8bit", "fp16", "fp32")
 
@@ -294,9 +294,9 @@ def halton(count: int, base: int) -> torch.Tensor:
 
 
 def texel_surface(scene, hf: HeightField, uv: torch.Tensor):
-    """shadelab.surface.SurfacePoints at texture points ``uv`` ``[M, 2]`` of the object's own mesh grid
+    """shadelab.raster.surface.SurfacePoints at texture points ``uv`` ``[M, 2]`` of the object's own mesh grid
     (the faces of shapes.parametric_mesh: (a, b, c) per cell, then (a, c, d) per cell)."""
-    from shadelab.surface import surface_points
+    from shadelab.raster.surface import surface_points
     n = hf.mesh_n
     x = uv[:, 0].clamp(0.0, 1.0) * n
     y = uv[:, 1].clamp(0.0, 1.0) * n
@@ -311,3 +311,34 @@ def texel_surface(scene, hf: HeightField, uv: torch.Tensor):
     offset = int(scene.face_offsets()[hf.obj])
     return surface_points(scene, face + offset, bary)
 
+
+def horizon_tables(scene, azimuths: int, resolution: int, precision: str) -> dict:
+    """``{"objects": [object index...], "horizon_<k>": [R, R, K] stored sin(horizon)}`` (float64)."""
+    out = {"objects": []}
+    phis = torch.arange(azimuths, dtype=F64) * (2.0 * math.pi / azimuths)
+    for hf in height_fields(scene):
+        uv = texel_uv(resolution).reshape(-1, 2)
+        elev = march_horizons(hf, uv, phis)
+        table = quantize(torch.sin(elev), precision, -1.0, 1.0).reshape(resolution, resolution, azimuths)
+        out["objects"].append(hf.obj)
+        out[f"horizon_{hf.obj}"] = table
+    return out
+
+
+def horizon_visibility_fn(gb, scene, state: dict, key: str = "horizon"):
+    """``visibility(light_index, wi [N, 3], dist [N]) -> [N]`` for ``common.direct_delta`` from
+    the stored horizon tables of ``state``."""
+    px = gb.pixels()
+    hfs = {hf.obj: hf for hf in height_fields(scene)}
+    sels = [(k, px.instance == k) for k in state["objects"] if k in hfs]
+    uv = px.uv.to(F64)
+
+    def visibility(i, wi, dist):
+        vis = torch.ones(px.count, dtype=gb.dtype)
+        for k, sel in sels:
+            if not bool(sel.any()):
+                continue
+            phi, s = light_local(hfs[k], wi[sel])
+            vis[sel] = horizon_visibility(state[f"{key}_{k}"], uv[sel], phi, s).to(gb.dtype)
+        return vis
+    return visibility

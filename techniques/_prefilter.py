@@ -1,7 +1,7 @@
 """Shared prefiltering of environment maps (survey §7.3, Eq. 18 and 22), owned by group "envspec".
 
 Import only; the registry skips this module (its name starts with "_"). Everything here is in the
-WORLD frame: an :class:`shadelab.envmap.EnvMap`'s rotation is applied by the EnvMap's own conversions,
+WORLD frame: an :class:`shadelab.lighting.envmap.EnvMap`'s rotation is applied by the EnvMap's own conversions,
 so a prefiltered map is looked up with world directions (a prefiltered lat-long map is stored with
 the identity rotation: its map frame is the world frame).
 
@@ -16,7 +16,7 @@ The four parameterisations (``PARAMETERIZATIONS``; every function also takes the
 ==================  ======================  =========================================================
 
 Texel counts: latlong 2R^2, cube 6R^2, sphere map R^2 (pi R^2 / 4 of them inside the disc), dual
-paraboloid 2R^2. Texel positions, solid angles and bilinear lookups are shadelab.envmap's
+paraboloid 2R^2. Texel positions, solid angles and bilinear lookups are shadelab.lighting.envmap's
 (``latlong_node_directions``, ``cube_texel_directions``, ``sphere_map_direction``,
 ``paraboloid_direction``, ``*_solid_angles``, ``*_lookup``); nothing is re-derived here.
 
@@ -24,7 +24,7 @@ Public API
 ----------
 * :func:`texel_directions(param, R)` -> ``[..., 3]`` float64 world directions of every texel of a map
   (image shape without the channel axis); disc texels outside the unit disc get the rim direction
-  shadelab.envmap assigns them (sphere map: -Z; paraboloid: the rim point on their ray), so that a
+  shadelab.lighting.envmap assigns them (sphere map: -Z; paraboloid: the rim point on their ray), so that a
   bilinear lookup near the rim is not darkened.
 * :func:`lookup(param, image, dirs)` -> ``[..., 3]``: bilinear lookup of a map (edge-clamped per cube
   face / disc image; lat-long with Mitsuba's rule), world ``dirs [..., 3]``, image's dtype.
@@ -84,7 +84,7 @@ from typing import Callable
 
 import torch
 
-from shadelab.envmap import (
+from shadelab.lighting.envmap import (
     EnvMap, cube_coords, cube_lookup, cube_solid_angles, cube_texel_directions, latlong_lookup,
     latlong_node_directions, latlong_solid_angles, paraboloid_direction, paraboloid_lookup,
     paraboloid_solid_angles, sphere_map_direction, sphere_map_lookup, sphere_map_solid_angles,
@@ -138,7 +138,7 @@ def resolution_for_texels(param: str, texels: int) -> int:
 def texel_directions(param: str, resolution: int) -> torch.Tensor:
     """World directions of a map's texels, float64, shaped as the image without its channel axis:
     latlong ``[R, 2R, 3]``, cube ``[6, R, R, 3]``, sphere map ``[R, R, 3]``, dual paraboloid
-    ``[2, R, R, 3]`` (outside-disc texels: shadelab.envmap's rim directions)."""
+    ``[2, R, R, 3]`` (outside-disc texels: shadelab.lighting.envmap's rim directions)."""
     param = _check_param(param)
     r = int(resolution)
     if param == "latlong":

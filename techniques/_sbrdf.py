@@ -1,6 +1,6 @@
 """Helpers shared by the bump group (bump_blinn_phong, mcallister_sbrdf): texture grids and the SBRDF fit.
 
-Texture grids follow :class:`shadelab.texture.ImageTexture`: ``[H, W, C]`` with row 0 at v = 1, texel
+Texture grids follow :class:`shadelab.brdf.texture.ImageTexture`: ``[H, W, C]`` with row 0 at v = 1, texel
 centres at ((i + 0.5)/W, (j + 0.5)/H), bilinear lookup with repeat.
 """
 
@@ -245,7 +245,7 @@ def texel_bump_matrices(mesh, resolution: int) -> torch.Tensor:
     """Per texel of a ``[R, R]`` texture (row-major, row 0 at v = 1), the 2x2 matrix ``[R*R, 2, 2]`` that
     takes the height gradient (h_u, h_v) to Blinn's offset of the normal in the tangent frame of the
     triangle covering the texel in UV (t = dP/du orthogonalised against the face normal n, b = n x t):
-    offset = A [h_u (n x P_v) + h_v (P_u x n)] / |P_u x P_v| (:mod:`shadelab.bump`), in (t, b) components.
+    offset = A [h_u (n x P_v) + h_v (P_u x n)] / |P_u x P_v| (:mod:`shadelab.brdf.bump`), in (t, b) components.
 
     Texels no triangle covers (outside the UV map) take the UV-area-weighted mean matrix; where the UV map
     covers a texel several times, one of its triangles (the largest index) is used.

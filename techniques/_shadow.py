@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from shadelab.lights import DirectionalLight, PointLight
+from shadelab.lighting.lights import DirectionalLight, PointLight
 
 from .common import delta_light_reason
 

@@ -25,9 +25,10 @@ from dataclasses import dataclass
 import torch
 
 from shadelab import brdf as brdf_module
-from shadelab.lights import incident
-from shadelab.shading import Frame
-from shadelab.surface import SceneArrays, tangent_frame
+from shadelab.lighting.lights import incident
+from shadelab.brdf.shading import Frame
+from shadelab.raster.surface import SceneArrays
+from shadelab.geometry.frames import tangent_frame
 
 from .common import delta_lights
 

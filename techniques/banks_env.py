@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import torch
 
 from shadelab.brdf import banks_normalization
-from shadelab.shading import front_facing
+from shadelab.brdf.shading import front_facing
 
 from . import _envfit as EF
 from . import _prefilter as PF

@@ -8,10 +8,10 @@ What is implemented, and the choices made:
 
 - Precompute: a tangent-space normal map of ``resolution`` x ``resolution`` texels over the unit UV
   square (texel centres ((i + 0.5)/R, (j + 0.5)/R), row 0 at v = 1, the convention of
-  :class:`shadelab.texture.ImageTexture`). From a height map it is Blinn's first-order perturbation
-  exactly as :mod:`shadelab.bump` defines it, n + A [h_u (n x P_v) + h_v (P_u x n)] / |P_u x P_v|,
+  :class:`shadelab.brdf.texture.ImageTexture`). From a height map it is Blinn's first-order perturbation
+  exactly as :mod:`shadelab.brdf.bump` defines it, n + A [h_u (n x P_v) + h_v (P_u x n)] / |P_u x P_v|,
   written in the tangent frame (t along dP/du, b = n x t) of the triangle that covers the texel in UV
-  (A the amplitude, h_u and h_v the height map's derivatives as :func:`shadelab.bump.height_gradient`
+  (A the amplitude, h_u and h_v the height map's derivatives as :func:`shadelab.brdf.bump.height_gradient`
   gives them, central differences looked up bilinearly). For a plane of side s this is Kilgard's
   ``(-A h_u/s, -A h_v/s, 1)`` normalised; Kilgard used one constant "bump scale" for the whole map,
   which is exact only where the parameterisation does not stretch: measured on a sphere, a constant
@@ -29,7 +29,7 @@ What is implemented, and the choices made:
   the interpolated vertex normal and the interpolated vertex tangent Gram-Schmidt'ed against it,
   bitangent = normal x tangent (never the G-buffer's exact ``shading_normal``, which is the reference's).
   Then the scene's own ``blinn_phong`` (:mod:`shadelab.brdf`) with that normal, under the hemisphere
-  rule of :mod:`shadelab.shading`, for every point and directional light.
+  rule of :mod:`shadelab.brdf.shading`, for every point and directional light.
 - Self-shadowing (``self_shadow``): ``kilgard`` (default) multiplies each light by Kilgard's
   s = min(1, 8 max(n.l, 0)), n the unperturbed (interpolated) normal, which darkens light within about
   7 degrees of the surface's horizon, on top of the hemisphere rule's step (the reference's);
@@ -46,11 +46,11 @@ import dataclasses
 
 import torch
 
-from shadelab.bump import height_gradient
-from shadelab.lights import incident
-from shadelab.shading import lit_side, shading_frame
-from shadelab.surface import tangent_frame
-from shadelab.texture import ImageTexture
+from shadelab.brdf.bump import height_gradient
+from shadelab.lighting.lights import incident
+from shadelab.brdf.shading import lit_side, shading_frame
+from shadelab.geometry.frames import tangent_frame
+from shadelab.brdf.texture import ImageTexture
 
 from ._sbrdf import texel_bump_matrices, texel_centres
 from .common import delta_light_reason, delta_lights, eval_scene_brdf, model_reason, object_groups

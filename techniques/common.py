@@ -1,7 +1,7 @@
 """Pieces every technique kernel shares: per-pixel frames, per-object BRDF evaluation, delta lights.
 
 Kernels work on the compacted foreground (``gb.pixels()``, ``[N, C]``) in the G-buffer's dtype and
-scatter back at the end. The hemisphere rule is :mod:`shadelab.shading`'s, the BRDFs
+scatter back at the end. The hemisphere rule is :mod:`shadelab.brdf.shading`'s, the BRDFs
 :mod:`shadelab.brdf`'s: a technique's error is its own approximation, never a different model.
 """
 
@@ -10,11 +10,11 @@ from __future__ import annotations
 import torch
 
 from shadelab import brdf as brdf_module
-from shadelab.lights import EnvironmentLight, incident, scene_lights
-from shadelab.shading import Frame, lit_side, shading_frame
+from shadelab.lighting.lights import EnvironmentLight, incident, scene_lights
+from shadelab.brdf.shading import Frame, lit_side, shading_frame
 
 __all__ = ["pixel_frame", "object_groups", "eval_scene_brdf", "delta_lights", "direct_delta",
-           "has_environment", "models_of", "model_reason", "delta_light_reason"]
+           "has_environment", "environment_of", "environment_reason", "models_of", "model_reason", "delta_light_reason"]
 
 
 def pixel_frame(px) -> Frame:
@@ -92,3 +92,20 @@ def direct_delta(gb, scene, visibility=None) -> torch.Tensor:
             term = term * visibility(i, wi, dist)[:, None]
         total += term
     return total
+
+
+def environment_of(scene):
+    """The scene's single environment light's EnvMap, or None."""
+    envs = [lt for lt in scene_lights(scene) if isinstance(lt, EnvironmentLight)]
+    return envs[0].envmap if envs else None
+
+
+def environment_reason(scene) -> str | None:
+    """None if the scene has exactly one environment light, else why not (read from the spec, so
+    that no map is built)."""
+    n = sum(1 for spec in scene.lights if spec["type"] == "environment")
+    if n == 0:
+        return "needs an environment light"
+    if n > 1:
+        return f"one environment light only; the scene has {n}"
+    return None

@@ -21,7 +21,7 @@ knob); the hemisphere rule's ``n_g . l > 0`` condition is not applied inside the
 function of one normal; where a shading normal departs from n_g this differs from the reference);
 no self-shadowing and no interreflection (the reference with ``shadows: true`` shows what it misses).
 Against the reference's irradiance on a convex Lambert object it converges to the closed form (a
-constant environment: E = pi L exactly; a band-limited SH environment: shadelab.sh's
+constant environment: E = pi L exactly; a band-limited SH environment: shadelab.lighting.sh's
 ``irradiance_from_sh``).
 
 Figure 11: ``diffuse``; the precompute reads only ``lights`` (the map), so objects move freely:
@@ -34,11 +34,11 @@ from dataclasses import dataclass
 
 import torch
 
-from shadelab.shading import front_facing
+from shadelab.brdf.shading import front_facing
 
 from . import _prefilter as P
-from .common import delta_lights, direct_delta, models_of, object_groups, pixel_frame
-from .env_specular import environment_of, environment_reason
+from .common import (delta_lights, direct_delta, environment_of, environment_reason, models_of, object_groups,
+                     pixel_frame)
 from .registry import Technique, register
 
 

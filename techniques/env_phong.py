@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import torch
 
 from shadelab.brdf.base import schlick
-from shadelab.shading import front_facing
+from shadelab.brdf.shading import front_facing
 
 from . import _envlobe as EL
 from . import _prefilter as PF

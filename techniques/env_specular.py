@@ -10,11 +10,11 @@ hardware's bilinear filter. This technique does exactly that:
   ``sphere`` (GL_SPHERE_MAP, R x R, viewing axis +Z; alias ``sphere_map``) or ``paraboloid``
   (Heidrich-Seidel's dual paraboloid [28], 2 x R x R; alias ``dual_paraboloid``) at ``resolution`` R,
   each texel the solid-angle-weighted average of the source map over the texel (supersampled
-  with the parameterisation's Jacobian: shadelab.envmap's exact conversions, through
+  with the parameterisation's Jacobian: shadelab.lighting.envmap's exact conversions, through
   :func:`techniques._prefilter.resample`; ``supersample = 0`` picks about one sub-sample per source
   row covered, :func:`techniques._prefilter.auto_supersample`);
 * shade: ``k_s(x) * lookup(r_v)`` bilinear (edge-clamped within a cube face or disc image, as the
-  hardware without seamless filtering), where the hemisphere rule of shadelab.shading lets light in
+  hardware without seamless filtering), where the hemisphere rule of shadelab.brdf.shading lets light in
   (``n_s . r > 0`` and ``n_g . r > 0``; frame on n_g where n_s faces away from the eye), else 0.
 
 It is exact up to the resampling and interpolation of the map: the reference's mirror estimator is
@@ -38,11 +38,10 @@ from dataclasses import dataclass
 
 import torch
 
-from shadelab.lights import EnvironmentLight, scene_lights
-from shadelab.shading import front_facing, lit_side
+from shadelab.brdf.shading import front_facing, lit_side
 
 from . import _prefilter as P
-from .common import models_of, object_groups, pixel_frame
+from .common import environment_of, environment_reason, models_of, object_groups, pixel_frame
 from .registry import Technique, register
 
 
@@ -65,23 +64,6 @@ class EnvSpecularParams:
             raise ValueError(f"resolution: expected an integer in [2, 4096], got {self.resolution!r}")
         if isinstance(self.supersample, bool) or not isinstance(self.supersample, int) or not 0 <= self.supersample <= 64:
             raise ValueError(f"supersample: expected an integer in [0, 64], got {self.supersample!r}")
-
-
-def environment_of(scene):
-    """The scene's single environment light's EnvMap, or None."""
-    envs = [lt for lt in scene_lights(scene) if isinstance(lt, EnvironmentLight)]
-    return envs[0].envmap if envs else None
-
-
-def environment_reason(scene) -> str | None:
-    """None if the scene has exactly one environment light, else why not (read from the spec, so
-    that no map is built)."""
-    n = sum(1 for spec in scene.lights if spec["type"] == "environment")
-    if n == 0:
-        return "needs an environment light"
-    if n > 1:
-        return f"one environment light only; the scene has {n}"
-    return None
 
 
 @register("env_specular")

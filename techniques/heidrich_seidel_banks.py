@@ -10,7 +10,7 @@ clamped n.l. The model is DESIGN.md's ``banks`` exactly (:mod:`shadelab.brdf.ban
 with c_N = Gamma(N/2 + 3/2)/(2 sqrt(pi) Gamma(N/2 + 1)) (``banks_normalization``). The table has two
 channels on (l.t, v.t) in [-1, 1]^2: sqrt(1 - (l.t)^2)/pi and c_N max(...)^N; k_d and k_s multiply them
 per pixel (they are colours of the homogeneous material), and (n.l) is clamped per pixel with the
-hemisphere rule of :mod:`shadelab.shading`. The tangent is the G-buffer's (Gram-Schmidt against the
+hemisphere rule of :mod:`shadelab.brdf.shading`. The tangent is the G-buffer's (Gram-Schmidt against the
 shading normal, the BRDF module's local x), so the lookup coordinates are the exact model's.
 
 Choices: texel centres at the ends of [-1, 1] (the texture matrix maps +-1 onto the outer texel
@@ -28,8 +28,8 @@ from dataclasses import dataclass
 import torch
 
 from shadelab.brdf import banks_normalization
-from shadelab.lights import incident
-from shadelab.shading import lit_side
+from shadelab.lighting.lights import incident
+from shadelab.brdf.shading import lit_side
 
 from . import _tables as T
 from .common import delta_light_reason, delta_lights, model_reason, object_groups, pixel_frame

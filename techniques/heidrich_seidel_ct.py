@@ -26,7 +26,7 @@ Choices:
 - ``precision``: ``float32``, ``fp16`` or ``8bit``, each table range-scaled by its maximum (D reaches
   1/(pi m^2); G/(4 n.v) reaches ~1/(6 m) at grazing view) and the scale multiplied after the lookup.
 - The diffuse term k_d/pi (n.l) and k_s are applied analytically per pixel (k_s is a constant of the
-  homogeneous material); the light's irradiance and the hemisphere rule of :mod:`shadelab.shading`
+  homogeneous material); the light's irradiance and the hemisphere rule of :mod:`shadelab.brdf.shading`
   multiply the sum. No shadows.
 
 Homogeneous ``cook_torrance`` materials only (every object, no textured parameter); point and
@@ -41,8 +41,8 @@ from dataclasses import dataclass
 import torch
 
 from shadelab.brdf import CookTorrance, beckmann_d, smith_g1, smith_g1_over_cos
-from shadelab.lights import incident
-from shadelab.shading import lit_side
+from shadelab.lighting.lights import incident
+from shadelab.brdf.shading import lit_side
 
 from . import _tables as T
 from .common import delta_light_reason, delta_lights, model_reason, object_groups, pixel_frame

@@ -46,13 +46,12 @@ from dataclasses import dataclass
 import torch
 
 from shadelab import brdf as brdf_module
-from shadelab.lights import incident
-from shadelab.shading import front_facing, lit_side, shading_frame
+from shadelab.lighting.lights import incident
+from shadelab.brdf.shading import front_facing, lit_side, shading_frame
 
-from ._heightfield import (F64, check_int, halton, height_fields, horizon_visibility, light_local,
-                           support_reason, texel_surface, texel_uv)
+from ._heightfield import (F64, check_int, halton, height_fields, horizon_tables, horizon_visibility,
+                           horizon_visibility_fn, light_local, support_reason, texel_surface, texel_uv)
 from .common import delta_lights, direct_delta
-from .horizon_map import horizon_tables, horizon_visibility_fn
 from .registry import Technique, register
 
 

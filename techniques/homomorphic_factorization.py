@@ -27,7 +27,7 @@ Precompute (per distinct material, per colour channel), as [51] does:
 - solved by ``scipy.sparse.linalg.lsqr`` from 0 (the minimum-norm solution fixes the gauge freedom
   p -> c p, q -> q / c^2).
 
-Shading per pixel and point or directional light (hemisphere rule of :mod:`shadelab.shading`): the three
+Shading per pixel and point or directional light (hemisphere rule of :mod:`shadelab.brdf.shading`): the three
 bilinear lookups p(l) q(h) p(v) (or r(v)), times E (n . l), the cosine applied analytically as [51] does.
 The fit error (relative RMS of the reconstructed f over the samples, as shading looks it up) is recorded
 in the state as ``fit_relerr_i``. The precompute reads materials only, so moving a light reuses it. No

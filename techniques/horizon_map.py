@@ -5,7 +5,7 @@ a number of positions and stores these heights in texture maps. When rendering t
 transform the light position into a height value, and use per-pixel operations to perform the
 comparison between the stored per-pixel height values and the light source height value." It shades
 Eq. 8 (point and directional lights) with the exact BRDF of the scene (techniques/common.direct_delta,
-the hemisphere rule of shadelab/shading.py) times this visibility.
+the hemisphere rule of shadelab/brdf/shading.py) times this visibility.
 
 Precompute (reads geometry and materials only, never lights: dynamic lighting): the height field of
 every ``heightfield`` object (its own mesh grid) or height-mapped ``plane`` (techniques/_heightfield.py);
@@ -30,13 +30,10 @@ horizon_ellipse's 5 coefficients at equal bytes).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-import torch
 
-from ._heightfield import (F64, check_int, check_precision, height_fields, horizon_visibility,
-                           light_local, march_horizons, quantize, support_reason, texel_uv)
+from ._heightfield import check_int, check_precision, horizon_tables, horizon_visibility_fn, support_reason
 from .common import direct_delta
 from .registry import Technique, register
 
@@ -51,38 +48,6 @@ class Params:
         check_int("azimuths", self.azimuths, 2, 256)
         check_int("resolution", self.resolution, 2, 4096)
         check_precision("precision", self.precision)
-
-
-def horizon_tables(scene, azimuths: int, resolution: int, precision: str) -> dict:
-    """``{"objects": [object index...], "horizon_<k>": [R, R, K] stored sin(horizon)}`` (float64)."""
-    out = {"objects": []}
-    phis = torch.arange(azimuths, dtype=F64) * (2.0 * math.pi / azimuths)
-    for hf in height_fields(scene):
-        uv = texel_uv(resolution).reshape(-1, 2)
-        elev = march_horizons(hf, uv, phis)
-        table = quantize(torch.sin(elev), precision, -1.0, 1.0).reshape(resolution, resolution, azimuths)
-        out["objects"].append(hf.obj)
-        out[f"horizon_{hf.obj}"] = table
-    return out
-
-
-def horizon_visibility_fn(gb, scene, state: dict, key: str = "horizon"):
-    """``visibility(light_index, wi [N, 3], dist [N]) -> [N]`` for techniques/common.direct_delta from
-    the stored horizon tables of ``state``."""
-    px = gb.pixels()
-    hfs = {hf.obj: hf for hf in height_fields(scene)}
-    sels = [(k, px.instance == k) for k in state["objects"] if k in hfs]
-    uv = px.uv.to(F64)
-
-    def visibility(i, wi, dist):
-        vis = torch.ones(px.count, dtype=gb.dtype)
-        for k, sel in sels:
-            if not bool(sel.any()):
-                continue
-            phi, s = light_local(hfs[k], wi[sel])
-            vis[sel] = horizon_visibility(state[f"{key}_{k}"], uv[sel], phi, s).to(gb.dtype)
-        return vis
-    return visibility
 
 
 @register("horizon_map")

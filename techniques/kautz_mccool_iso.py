@@ -57,7 +57,7 @@ from dataclasses import dataclass
 import torch
 
 from shadelab import brdf as brdf_module
-from shadelab.shading import front_facing
+from shadelab.brdf.shading import front_facing
 
 from . import _envfit as EF
 from . import _prefilter as PF

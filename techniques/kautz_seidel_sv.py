@@ -26,7 +26,7 @@ Everything else follows the model's code in :mod:`shadelab.brdf.microfacet` and
 :mod:`shadelab.brdf.lafortune` term by term, so at high resolution in float32 the technique converges
 to the exact model. Parameters per pixel come from the material's textures at the G-buffer's UV
 (``Material.params_at``); the bump or normal map is in the G-buffer's shading normal, and the hemisphere
-rule of :mod:`shadelab.shading` decides which light counts. Point and directional lights, no shadows.
+rule of :mod:`shadelab.brdf.shading` decides which light counts. Point and directional lights, no shadows.
 The precompute reads materials only (the table ranges).
 """
 
@@ -38,9 +38,9 @@ from dataclasses import dataclass
 import torch
 
 from shadelab.brdf import schlick
-from shadelab.lights import incident
-from shadelab.shading import lit_side
-from shadelab.texture import CheckerTexture, ConstantTexture, ImageTexture
+from shadelab.lighting.lights import incident
+from shadelab.brdf.shading import lit_side
+from shadelab.brdf.texture import CheckerTexture, ConstantTexture, ImageTexture
 
 from . import _tables as T
 from .common import delta_light_reason, delta_lights, model_reason, object_groups, pixel_frame

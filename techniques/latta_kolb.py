@@ -16,7 +16,7 @@ doubt reported by the group):
   reflected view: P carries what follows the normal (the diffuse part, irradiance-like), Q what follows
   the reflection (the glossy lobe's prefiltered environment), S the view-dependent scale (Fresnel and
   masking at the view's elevation are absorbed as far as a product can). Each factor is a cube map of
-  ``resolution`` x ``resolution`` texels per face (OpenGL's layout, :func:`shadelab.envmap.cube_lookup`),
+  ``resolution`` x ``resolution`` texels per face (OpenGL's layout, :func:`shadelab.lighting.envmap.cube_lookup`),
   read with bilinear filtering within a face.
 * Homomorphic fit (McCool et al.): per colour channel, log L = log P + log Q + log S is a sparse
   linear least-squares problem in the log-texel values (each sample ties the 4 bilinear taps of each of
@@ -44,7 +44,7 @@ import dataclasses
 import numpy as np
 import torch
 
-from shadelab.envmap import cube_lookup
+from shadelab.lighting.envmap import cube_lookup
 
 from . import _envview as ev
 from .common import pixel_frame

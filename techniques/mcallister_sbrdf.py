@@ -38,9 +38,9 @@ import dataclasses
 import torch
 
 from shadelab import brdf as brdf_module
-from shadelab.lights import incident
-from shadelab.shading import lit_side
-from shadelab.texture import ImageTexture, Texture
+from shadelab.lighting.lights import incident
+from shadelab.brdf.shading import lit_side
+from shadelab.brdf.texture import ImageTexture, Texture
 
 from ._sbrdf import fit_directions, fit_lafortune, texel_centres
 from .common import delta_light_reason, delta_lights, pixel_frame

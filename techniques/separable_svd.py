@@ -41,7 +41,7 @@ error over the reachable cells. The SVD is ``torch.linalg.svd`` for R^2 <= 1024 
 
 Factors are stored as signed float32 textures (the floating-point textures a 2003 card could hold; [36]
 split signs and scaled into 8 bits on older hardware, which we do not model). Shading per pixel and point
-or directional light (the hemisphere rule of :mod:`shadelab.shading`): sum_j of the two bilinear
+or directional light (the hemisphere rule of :mod:`shadelab.brdf.shading`): sum_j of the two bilinear
 clamp-to-edge lookups, clamped at 0 (the frame buffer clamps negative colours), times E (n . l) with E =
 I/r^2. The precompute reads materials only, so moving a light reuses it (dynamic lighting). No shadows.
 

@@ -6,7 +6,7 @@ algorithm compares the distance to the light source with the stored value." As d
 
 Precompute (reads ``geometry`` and ``lights``: a moving light needs a new map, so this lab does not
 count it as dynamic lighting), per point or directional light, a depth map rasterised by pyrender
-(:meth:`shadelab._gl.GLRenderer.depth`, OpenGL's 24-bit depth buffer linearised to eye depth, float32):
+(:meth:`shadelab.raster.gl.GLRenderer.depth`, OpenGL's 24-bit depth buffer linearised to eye depth, float32):
 
 - point light: a cube map, six ``resolution`` x ``resolution`` faces with 90° field of view on the
   light's position looking along +-X, +-Y, +-Z; a texel holds the depth along its face's axis;
@@ -33,7 +33,7 @@ choice; neither slope-scaled nor scaled by the texel footprint. ``filter``:
   (Reeves, Salesin and Cook 1987, percentage-closer filtering on a box kernel).
 
 The visibility in [0, 1] multiplies each light's exact direct term (the scene's own BRDFs,
-:func:`techniques.common.direct_delta`, the hemisphere rule of :mod:`shadelab.shading`). Errors against
+:func:`techniques.common.direct_delta`, the hemisphere rule of :mod:`shadelab.brdf.shading`). Errors against
 the shadowed reference are the map's: O(texel) misclassification at shadow boundaries, acne (bias too
 small: the map's texel-centre depths lie above the surface between them) and light leaks / peter
 panning (bias too large), and the soft, not-exact boundary PCF gives.
@@ -47,8 +47,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from shadelab import _gl
-from shadelab.lights import PointLight
+from shadelab.raster import gl as _gl
+from shadelab.lighting.lights import PointLight
 
 from ._shadow import light_kind, shadow_support, world_meshes
 from .common import delta_lights, direct_delta

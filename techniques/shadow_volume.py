@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from shadelab.lights import PointLight
+from shadelab.lighting.lights import PointLight
 
 from ._shadow import F64, light_kind, scene_extent, segment_hits, shadow_support, world_triangles
 from .common import delta_lights, direct_delta

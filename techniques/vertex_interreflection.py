@@ -14,7 +14,7 @@ Choices made here:
   with g the golden ratio's fraction, rotated about the normal by a seeded random angle per vertex so
   neighbouring vertices' stratification errors decorrelate). The survey's fixed set on the sphere
   wastes the half below each point's horizon; cosine weighting makes the Lambertian gather an average;
-- the hits: Embree first hits (:mod:`shadelab.rays`) from the vertex (offset 2e-5 of the scene's extent
+- the hits: Embree first hits (:mod:`shadelab.geometry.rays`) from the vertex (offset 2e-5 of the scene's extent
   along its normal, as the reference), quantised to the hit triangle's nearest vertex (its largest
   barycentric), as [15]; a miss, or a hit on the back of a one-sided triangle, stores -1 (no light);
 - per frame: L_d at every vertex from the point and directional lights with the scene's Lambertian
@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import torch
 
-from shadelab.rays import RayScene
+from shadelab.geometry.rays import RayScene
 
 from ._vertex import front_facing_pixels, interpolate_per_camera, vertex_direct, vertex_surface
 from .common import delta_light_reason, models_of
@@ -122,7 +122,7 @@ class VertexInterreflection(Technique):
         origins = (vs.position + eps * vs.normal)[:, None, :].expand(-1, d, -1).reshape(-1, 3)
         flat = dirs.reshape(-1, 3)
         hits = rays.intersect(origins, flat)
-        from shadelab.surface import SceneArrays
+        from shadelab.raster.surface import SceneArrays
         a = SceneArrays.of(scene)
         face = a.face_offsets[hits.instance.clamp_min(0)] + hits.triangle.clamp_min(0)
         front = (a.face_normals[face] * flat).sum(-1) < 0

@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 
 import shadelab as sl
-from shadelab.experiment import load_experiment
+from shadelab.lab.experiment import load_experiment
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENES = sorted((ROOT / "configs" / "scenes").glob("*.yaml")) + sorted((ROOT / "configs" / "bench").glob("*.yaml"))

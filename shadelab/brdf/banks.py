@@ -25,7 +25,7 @@ import math
 
 import torch
 
-from .. import sampling as S
+from shadelab.geometry import sampling as S
 from .base import BRDF, INV_PI, LobeHint, all_channels, luminance, register, scalar
 
 __all__ = ["Banks", "banks_normalization"]

@@ -6,7 +6,7 @@ reads its parameters under these names.
 
 Kinds: ``color`` (RGB, non-negative; a number means grey), ``positive`` (a scalar > 0),
 ``nonnegative`` (a scalar >= 0), ``unit`` (a scalar in [0, 1]). Every parameter may instead be a texture
-(``{type: texture, path: ...}`` or a procedural one, see :mod:`shadelab.texture`).
+(``{type: texture, path: ...}`` or a procedural one, see :mod:`shadelab.brdf.texture`).
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ import math
 
 import torch
 
-from .. import sampling as S
+from shadelab.geometry import sampling as S
 from .base import BRDF, COS_EPS, INV_PI, LobeHint, all_channels, diffuse_hint, register, scalar
 
 __all__ = ["Lambert", "Minnaert"]

@@ -22,7 +22,7 @@ import math
 
 import torch
 
-from .. import sampling as S
+from shadelab.geometry import sampling as S
 from .base import BRDF, INV_PI, _tensor, LobeHint, all_channels, diffuse_hint, luminance, register
 
 __all__ = ["Lafortune"]

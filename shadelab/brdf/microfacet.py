@@ -24,7 +24,7 @@ import math
 
 import torch
 
-from .. import sampling as S
+from shadelab.geometry import sampling as S
 from .base import (BRDF, COS_EPS, INV_PI, all_channels, diffuse_hint, fresnel_conductor,
                    half_vector_hint, luminance, register, scalar, schlick)
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import torch
 
-from .. import sampling as S
+from shadelab.geometry import sampling as S
 from .base import BRDF, _sanitize_wo, all_channels, register
 
 __all__ = ["Mirror"]

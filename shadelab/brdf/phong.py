@@ -1,7 +1,7 @@
 """The Phong family: ``phong``, ``phong_fresnel``, ``modified_phong``, ``blinn_phong`` (DESIGN.md, "Materials").
 
 r_v = (-v_x, -v_y, v_z) is the mirrored view in the local frame; N = ``exponent``. Lobe powers are
-evaluated as max(a.w, 0)^N = exp(N log1p(-|a - w|^2/2)) (:func:`shadelab.sampling.pow_cos_between`)
+evaluated as max(a.w, 0)^N = exp(N log1p(-|a - w|^2/2)) (:func:`shadelab.geometry.sampling.pow_cos_between`)
 and (n.h)^N = (1 + tan^2 theta_h)^(-N/2) with tan^2 from the unnormalised half vector wi + wo, so that
 exponents up to 1e4 keep their float32 accuracy near the peak.
 
@@ -21,7 +21,7 @@ import math
 
 import torch
 
-from .. import sampling as S
+from shadelab.geometry import sampling as S
 from .base import (BRDF, COS_EPS, INV_PI, LobeHint, all_channels, diffuse_hint, half_vector_hint, luminance,
                    register, scalar, schlick)
 

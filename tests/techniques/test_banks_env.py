@@ -8,7 +8,7 @@ import torch
 
 import shadelab as sl
 from shadelab.brdf import banks_normalization
-from shadelab.reference import render_reference
+from shadelab.reference.renderer import render_reference
 from techniques import _envfit as EF
 from techniques.common import pixel_frame
 from techniques.registry import technique

@@ -10,7 +10,7 @@ import torch
 
 import shadelab as sl
 from shadelab import imageio
-from shadelab.reference import render_reference
+from shadelab.reference.renderer import render_reference
 from shadelab.scene import read_yaml
 from techniques.registry import technique
 

@@ -8,7 +8,7 @@ import torch
 
 import shadelab as sl
 from shadelab import brdf
-from shadelab.surface import tangent_frame
+from shadelab.geometry.frames import tangent_frame
 from techniques import _envview as ev
 from techniques.common import pixel_frame
 from techniques.registry import technique

@@ -7,9 +7,9 @@ import pytest
 import torch
 
 import shadelab as sl
-from shadelab.lights import scene_lights
-from shadelab.reference import render_reference
-from shadelab.sh import irradiance_from_sh
+from shadelab.lighting.lights import scene_lights
+from shadelab.reference.renderer import render_reference
+from shadelab.lighting.sh import irradiance_from_sh
 from techniques import _prefilter as P
 from techniques.common import pixel_frame
 from techniques.registry import technique
@@ -64,7 +64,7 @@ def test_constant_environment_gives_kd_times_L():
 
 def test_converges_to_the_sh_closed_form():
     """Analytic: under an exactly band-limited (3-band SH) field, E(n) = sum A_l L_lm Y_lm(n)
-    (shadelab.sh.irradiance_from_sh). Relative squared error of E at the pixels' normals, measured
+    (shadelab.lighting.sh.irradiance_from_sh). Relative squared error of E at the pixels' normals, measured
     R = 2 .. 64: 2.5e-3, 2.2e-4, 2.4e-5, 2.5e-6, 3.4e-7, 1.0e-7 (floor 6e-8: the map's bilinear
     reading of the point-sampled field); doubling never worse, bound 1e-6 at R = 32 (3x margin)."""
     scene = _load("env_diffuse_bumpy_sh")

@@ -11,7 +11,7 @@ import shadelab as sl
 from metrics import compare
 from shadelab.brdf.albedo import directional_albedo
 from shadelab.brdf.base import schlick
-from shadelab.reference import render_reference
+from shadelab.reference.renderer import render_reference
 from techniques.common import pixel_frame
 from techniques.registry import technique
 from tests.conftest import ROOT, sidak_z

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 import shadelab as sl
-from shadelab.reference import render_reference
+from shadelab.reference.renderer import render_reference
 from techniques.registry import technique
 
 SCENES = Path(__file__).resolve().parents[2] / "configs" / "scenes"

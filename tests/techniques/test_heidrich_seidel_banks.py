@@ -7,7 +7,7 @@ import pytest
 import torch
 
 import shadelab as sl
-from shadelab.reference import render_reference
+from shadelab.reference.renderer import render_reference
 from shadelab.scene import read_yaml
 from metrics import relmse
 from techniques.common import direct_delta
@@ -49,8 +49,8 @@ def test_error_bound_against_the_reference_on_an_anisotropic_torus(probe):
 
 def _banks_with_turned_fibres(gb, scene):
     """The exact Banks image with each pixel's fibres along the bitangent instead of the tangent."""
-    from shadelab.lights import incident
-    from shadelab.shading import lit_side
+    from shadelab.lighting.lights import incident
+    from shadelab.brdf.shading import lit_side
     from techniques.common import delta_lights, object_groups, pixel_frame
     px = gb.pixels()
     frame = pixel_frame(px)

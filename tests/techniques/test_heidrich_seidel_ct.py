@@ -7,7 +7,7 @@ import pytest
 import torch
 
 import shadelab as sl
-from shadelab.reference import render_reference
+from shadelab.reference.renderer import render_reference
 from shadelab.scene import read_yaml
 from metrics import relmse
 from techniques.common import direct_delta

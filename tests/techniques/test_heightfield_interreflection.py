@@ -14,7 +14,7 @@ import torch
 import yaml
 
 import shadelab as sl
-from shadelab.reference import render_reference
+from shadelab.reference.renderer import render_reference
 from techniques._heightfield import height_fields
 from techniques.heightfield_interreflection import sphere_directions
 from techniques.registry import technique

@@ -15,8 +15,8 @@ import torch
 import yaml
 
 import shadelab as sl
-from shadelab.rays import RayScene
-from shadelab.reference import render_reference
+from shadelab.geometry.rays import RayScene
+from shadelab.reference.renderer import render_reference
 from techniques._heightfield import height_fields, light_local, march_horizons, texel_surface, texel_uv
 from techniques.horizon_ellipse import conic, fit_ellipses
 from techniques.registry import technique

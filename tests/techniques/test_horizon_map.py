@@ -14,8 +14,8 @@ import torch
 import yaml
 
 import shadelab as sl
-from shadelab.rays import RayScene
-from shadelab.reference import render_reference
+from shadelab.geometry.rays import RayScene
+from shadelab.reference.renderer import render_reference
 from techniques._heightfield import height_fields, horizon_visibility, light_local, texel_surface, texel_uv
 from techniques.registry import technique
 

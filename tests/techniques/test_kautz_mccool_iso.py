@@ -8,7 +8,7 @@ import pytest
 import torch
 
 import shadelab as sl
-from shadelab.reference import render_reference
+from shadelab.reference.renderer import render_reference
 from techniques.common import pixel_frame
 from techniques.registry import technique
 

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 import shadelab as sl
-from shadelab.envmap import cube_lookup
+from shadelab.lighting.envmap import cube_lookup
 from techniques import _envview as ev
 from techniques.latta_kolb import factorize
 from techniques.registry import technique

@@ -13,7 +13,7 @@ import shadelab as sl
 from metrics import compare
 from shadelab.brdf.albedo import directional_albedo
 from shadelab.imageio import write_exr
-from shadelab.reference import render_reference
+from shadelab.reference.renderer import render_reference
 from techniques.common import pixel_frame
 from techniques.mcallister_lafortune_env import exponent_levels
 from techniques.registry import technique
@@ -216,7 +216,7 @@ def test_tangent_parallel_to_the_normal_stays_finite(monkeypatch):
     """The anisotropic lobe reads the tangent: hand the kernel a tangent equal to the normal (the
     hemisphere rule's shading_frame must repair it) and the image stays finite and non-negative."""
     import techniques.mcallister_lafortune_env as M
-    from shadelab.shading import shading_frame
+    from shadelab.brdf.shading import shading_frame
 
     def parallel(px):
         return shading_frame(px.shading_normal, px.geometric_normal, px.shading_normal.clone(), px.view)

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 import shadelab as sl
-from shadelab.reference import render_reference
+from shadelab.reference.renderer import render_reference
 from shadelab.scene import content_hash
 from metrics import relmse
 from techniques._vertex import interpolate_per_camera, vertex_direct

@@ -5,7 +5,7 @@ import copy
 import torch
 
 import shadelab as sl
-from shadelab.reference import render_reference
+from shadelab.reference.renderer import render_reference
 from techniques.registry import technique
 
 SCENE = {"objects": [{"geometry": {"type": "teapot", "subdivisions": 2},

@@ -2,7 +2,7 @@
 
 Constant maps give the constant times the kernel's integral; normalised lobes keep the map's power;
 the restricted, downsampled sums converge to the brute-force full sum; the parameterisation helpers
-agree with shadelab.envmap.
+agree with shadelab.lighting.envmap.
 """
 
 import math
@@ -10,7 +10,7 @@ import math
 import pytest
 import torch
 
-from shadelab.envmap import EnvMap
+from shadelab.lighting.envmap import EnvMap
 from techniques import _prefilter as P
 
 SKY = {"type": "sky", "sun_elevation_deg": 30, "sun_azimuth_deg": 40, "sun_radius_deg": 4,

@@ -14,9 +14,9 @@ import pytest
 import torch
 
 import shadelab as sl
-from shadelab.reference import render_reference
-from shadelab.rays import RayScene
-from shadelab.lights import incident
+from shadelab.reference.renderer import render_reference
+from shadelab.geometry.rays import RayScene
+from shadelab.lighting.lights import incident
 from techniques.common import delta_lights
 from techniques.registry import technique
 

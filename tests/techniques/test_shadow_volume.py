@@ -11,7 +11,7 @@ import pytest
 import torch
 
 import shadelab as sl
-from shadelab.reference import render_reference
+from shadelab.reference.renderer import render_reference
 from techniques import shadow_volume as sv
 from techniques._shadow import segment_hits
 from techniques.registry import technique

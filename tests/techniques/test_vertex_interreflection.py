@@ -9,8 +9,8 @@ import pytest
 import torch
 
 import shadelab as sl
-from shadelab import shapes
-from shadelab.reference import render_reference
+from shadelab.geometry import shapes
+from shadelab.reference.renderer import render_reference
 from shadelab.scene import content_hash
 from metrics import relmse
 from techniques.registry import technique
@@ -229,7 +229,7 @@ def test_full_direction_range_on_the_full_probe():
 def test_directions_are_cosine_distributed_even_with_a_tangent_along_the_normal():
     """The per-vertex directions: unit, above the normal's horizon, with the cosine-weighted mean
     E[cos] = 2/3; a tangent parallel to the normal falls back to Duff's basis (no NaN)."""
-    from shadelab.surface import tangent_frame
+    from shadelab.geometry.frames import tangent_frame
     from techniques.vertex_interreflection import cosine_directions
     n = torch.nn.functional.normalize(torch.randn(50, 3, dtype=torch.float64, generator=torch.Generator().manual_seed(1)), dim=-1)
     t, b = tangent_frame(n, n.clone())                                     # tangent == normal

@@ -17,7 +17,7 @@ import pytest
 import torch
 
 from shadelab import brdf
-from shadelab import sampling as S
+from shadelab.geometry import sampling as S
 from shadelab.brdf.chi2 import chi2_sphere, graded_theta_edges, sidak_alpha
 from tests.shadelab.brdf.cases import TYPICAL, batch, direction, lafortune
 

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from shadelab.brdf import beckmann_d, fresnel_conductor, hemisphere_quadrature, smith_g1, smith_g1_exact
-from shadelab import sampling as S
+from shadelab.geometry import sampling as S
 from shadelab.brdf.base import LobeHint
 from tests.shadelab.brdf import reference as R
 from tests.shadelab.brdf.cases import dirs

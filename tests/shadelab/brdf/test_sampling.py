@@ -1,4 +1,4 @@
-"""The sampling warps of shadelab.sampling: each against its own pdf (chi-square), normalisation, frames."""
+"""The sampling warps of shadelab.geometry.sampling: each against its own pdf (chi-square), normalisation, frames."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from shadelab import sampling as S
+from shadelab.geometry import sampling as S
 from shadelab.brdf.chi2 import chi2_sphere, graded_theta_edges, sidak_alpha
 
 F64 = torch.float64

@@ -1,0 +1,59 @@
+"""The one hemisphere rule, and local shading frames, shared by techniques and the reference.
+
+DESIGN.md: light contributes only where n_s . l > 0 and n_g . l > 0 (n_s the shading normal, n_g the
+geometric one); where n_s . v <= 0 (an interpolated or bumped normal facing away from the eye) the
+point is shaded with n_g. A point whose geometric normal faces away from the eye (n_g . v <= 0, the
+back of a one-sided surface) reflects nothing, as Mitsuba's one-sided BSDFs.
+
+Local frame (pbrt's and the BRDF module's): z the shading normal, x the tangent, y the bitangent.
+All vectors world-frame ``[M, 3]`` unless named local.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from shadelab.geometry.frames import tangent_frame
+
+__all__ = ["Frame", "shading_frame", "lit_side", "front_facing"]
+
+
+@dataclass(frozen=True, eq=False)
+class Frame:
+    """An orthonormal right-handed frame per point: ``t``, ``b``, ``n`` ``[M, 3]`` (world)."""
+
+    t: torch.Tensor
+    b: torch.Tensor
+    n: torch.Tensor
+
+    def to_local(self, v: torch.Tensor) -> torch.Tensor:
+        """World ``[M, 3]`` -> local (x along t, y along b, z along n)."""
+        return torch.stack([(v * self.t).sum(-1), (v * self.b).sum(-1), (v * self.n).sum(-1)], dim=-1)
+
+    def to_world(self, v: torch.Tensor) -> torch.Tensor:
+        return v[:, 0:1] * self.t + v[:, 1:2] * self.b + v[:, 2:3] * self.n
+
+    def subset(self, sel: torch.Tensor) -> "Frame":
+        return Frame(self.t[sel], self.b[sel], self.n[sel])
+
+
+def shading_frame(shading_normal: torch.Tensor, geometric_normal: torch.Tensor, tangent: torch.Tensor,
+                  wo: torch.Tensor) -> Frame:
+    """The frame the BRDF is evaluated in: on ``shading_normal``, or on ``geometric_normal`` where the
+    shading normal faces away from the viewer ``wo`` (unit, towards the eye)."""
+    away = (shading_normal * wo).sum(-1, keepdim=True) <= 0
+    n = torch.where(away, geometric_normal, shading_normal)
+    t, b = tangent_frame(n, tangent)
+    return Frame(t, b, n)
+
+
+def lit_side(frame: Frame, geometric_normal: torch.Tensor, wi: torch.Tensor) -> torch.Tensor:
+    """Bool ``[M]``: may light from ``wi`` contribute? (n . wi > 0 and n_g . wi > 0)"""
+    return ((frame.n * wi).sum(-1) > 0) & ((geometric_normal * wi).sum(-1) > 0)
+
+
+def front_facing(geometric_normal: torch.Tensor, wo: torch.Tensor) -> torch.Tensor:
+    """Bool ``[M]``: is the geometric front of the surface towards ``wo``?"""
+    return (geometric_normal * wo).sum(-1) > 0

@@ -1,0 +1,1 @@
+"""Geometry: meshes, procedural shapes, cameras, rays (Embree), sampling and frames."""

@@ -1,0 +1,164 @@
+"""The ``shadelab`` command line.
+
+    shadelab run EXPERIMENT [--out DIR] [--executor local|ray] [--resume] [--workers N]
+    shadelab techniques                                 the registry, with Figure 11 capabilities
+    shadelab check RESULTS --baseline CSV               the CI gate: relMSE against recorded baselines
+    shadelab gbuffers FILE... [--out DIR] [--size W H]   rasterise scenes, write G-buffer pictures
+    shadelab bench raster|reference|kernels             stage timings, measured side by side
+
+A FILE is a scene file, or an experiment file whose ``scenes`` and ``resolution`` are used.
+Errors in input files print one line naming the file and the field, and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from shadelab.errors import ConfigError
+
+__all__ = ["main"]
+
+
+def _scenes_of(path: Path) -> tuple[list[tuple[str, object]], tuple[int, int] | None]:
+    """(name, scene) pairs of a scene file or of an experiment file's ``scenes``, and its resolution."""
+    from shadelab.scene import load_scene, read_yaml
+    from shadelab.schema import Ctx, Integer, Vector
+
+    doc = read_yaml(path)
+    if isinstance(doc, dict) and "scenes" in doc and "objects" not in doc:
+        ctx = Ctx("", str(path), path.resolve().parent)
+        res = None
+        if "resolution" in doc:
+            res = tuple(int(x) for x in Vector(2, Integer(ge=1)).check(doc["resolution"], ctx.key("resolution")))
+        if not isinstance(doc["scenes"], dict) or not doc["scenes"]:
+            raise ConfigError("scenes", "expected a mapping of scene names to scene files or scenes", str(path))
+        out = []
+        for name, entry in doc["scenes"].items():
+            if isinstance(entry, str):
+                out.append((name, load_scene(path.resolve().parent / entry)))
+            else:
+                out.append((name, load_scene(entry, base_dir=path.resolve().parent, source=str(path),
+                                             field_prefix=f"scenes.{name}")))
+        return out, res
+    return [(path.stem, load_scene(path))], None
+
+
+def _cmd_gbuffers(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from shadelab.raster.rasterize import rasterize
+    from shadelab.lab.visualize import write_gbuffer_images
+
+    out = Path(args.out)
+    jobs = []
+    for f in args.files:
+        scenes, res = _scenes_of(Path(f))
+        size = tuple(args.size) if args.size else (res or (256, 256))
+        jobs += [(name, scene, size) for name, scene in scenes]
+    written = []
+    for name, scene, (w, h) in tqdm(jobs, desc="rasterising", unit="scene", disable=None):
+        gb = rasterize(scene, w, h)
+        written += write_gbuffer_images(gb, out, name)
+        cover = gb.mask.float().mean().item()
+        tqdm.write(f"{name}: {scene.num_cameras} camera(s) at {w}x{h}, "
+                   f"{sum(o.mesh.num_faces for o in scene.objects)} triangles, {cover:.1%} foreground")
+    sheets = [p for p in written if p.name.endswith("_sheet.png")]
+    print(f"wrote {len(written)} images to {out}/ (contact sheets: {', '.join(p.name for p in sheets)})")
+    return 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from shadelab.lab.runner import MARKDOWN_COLUMNS, run_experiment
+    import metrics
+
+    result = run_experiment(args.experiment, out_dir=args.out, executor=args.executor, resume=args.resume,
+                            workers=args.workers)
+    print(metrics.markdown_table(result.rows, MARKDOWN_COLUMNS))
+    s = result.stats
+    print(f"\n{len(result.rows)} rows ({s['rows']} computed now, {s['skipped']} skipped, {s['failed']} failed) "
+          f"in {result.seconds:.1f} s; cache {s['cache_hits']} hits, {s['cache_misses']} misses; "
+          f"written to {result.out_dir}/ (results.csv, results.md, images/, pareto_*.png)")
+    return 1 if s["failed"] else 0
+
+
+def _cmd_techniques(args: argparse.Namespace) -> int:
+    from techniques.registry import FIGURE11, list_techniques
+
+    table = list_techniques()
+    short = {c: c.replace("certain_", "c.").replace("_", " ")[:12] for c in FIGURE11}
+    head = f"{'key':28s} {'survey':16s} " + " ".join(f"{short[c]:>12s}" for c in FIGURE11) + "  knob"
+    print(head)
+    for key, info in table.items():
+        marks = " ".join(f"{'x' if c in info['capabilities'] else '.':>12s}" for c in FIGURE11)
+        print(f"{key:28s} {info['survey']:16s} {marks}  {info['knob'] or '-'}")
+    print(f"\n{len(table)} techniques")
+    return 0
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    from shadelab.lab.ci_check import check_against_baseline
+
+    ok, report = check_against_baseline(args.results, args.baseline, update=args.update)
+    print(report)
+    return 0 if ok else 1
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from shadelab.lab import bench
+
+    if args.what == "raster":
+        bench.bench_raster(sizes=tuple(args.sizes), repeats=args.repeats, scene_path=args.scene,
+                           threads=args.threads)
+    elif args.what == "reference":
+        bench.bench_reference(scene_path=args.scene, threads=args.threads)
+    elif args.what == "kernels":
+        bench.bench_kernels(sizes=tuple(args.sizes), repeats=args.repeats, scene_path=args.scene,
+                            threads=args.threads)
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="shadelab", description=__doc__.split("\n\n")[0])
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run an experiment file: results.csv, results.md, images, plots")
+    r.add_argument("experiment", help="experiment YAML file")
+    r.add_argument("--out", default=None, help="output folder (default: the file's output.dir or runs/<name>)")
+    r.add_argument("--executor", choices=["local", "ray"], default="local")
+    r.add_argument("--resume", action="store_true", help="finish an interrupted run (rows already written are kept)")
+    r.add_argument("--workers", type=int, default=None, help="parallel scene points (default: cores)")
+    r.set_defaults(func=_cmd_run)
+    t = sub.add_parser("techniques", help="list the registered techniques and their Figure 11 capabilities")
+    t.set_defaults(func=_cmd_techniques)
+    c = sub.add_parser("check", help="compare a results.csv with recorded baselines (the CI gate)")
+    c.add_argument("results")
+    c.add_argument("--baseline", required=True)
+    c.add_argument("--update", action="store_true", help="rewrite the baseline from these results (on purpose only)")
+    c.set_defaults(func=_cmd_check)
+    g = sub.add_parser("gbuffers", help="rasterise scenes and write G-buffer pictures")
+    g.add_argument("files", nargs="+", help="scene or experiment YAML files")
+    g.add_argument("--out", default="runs/gbuffers", help="output folder (default runs/gbuffers)")
+    g.add_argument("--size", nargs=2, type=int, metavar=("W", "H"), help="image size (default: the file's)")
+    g.set_defaults(func=_cmd_gbuffers)
+    b = sub.add_parser("bench", help="benchmarks, measured side by side in one run")
+    b.add_argument("what", choices=["raster", "reference", "kernels"])
+    b.add_argument("--sizes", nargs="+", type=int, default=[256, 512, 1024])
+    b.add_argument("--repeats", type=int, default=5)
+    b.add_argument("--scene", default=None, help="scene file (default configs/bench/raster_teapot.yaml)")
+    b.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    b.set_defaults(func=_cmd_bench)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ConfigError as exc:
+        print(f"shadelab: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Lighting: point, directional, rect and environment lights; SH; environment maps."""

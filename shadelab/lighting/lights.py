@@ -1,0 +1,73 @@
+"""Lights: point, directional and environment, as the scene file gives them (DESIGN.md).
+
+- ``point``: ``position``, ``intensity`` I in W/sr; at distance r the irradiance normal to the light is I / r².
+- ``directional``: ``direction`` the light travels (towards the scene), ``irradiance`` E on a surface
+  perpendicular to it.
+- ``environment``: an :class:`~shadelab.lighting.envmap.EnvMap` with the light's ``scale`` and ``rotate_deg``.
+
+:func:`incident` gives, for the delta lights, the unit direction to the light, the irradiance at normal
+incidence and the distance, at world points ``[M, 3]``; the reflected radiance is then
+``f_r(wi, wo) * cos(theta_i) * E``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+__all__ = ["PointLight", "DirectionalLight", "EnvironmentLight", "scene_lights", "incident"]
+
+
+@dataclass(frozen=True)
+class PointLight:
+    position: torch.Tensor        # [3] float64
+    intensity: torch.Tensor       # [3] W/sr
+
+
+@dataclass(frozen=True)
+class DirectionalLight:
+    direction: torch.Tensor       # [3] unit, the direction light travels
+    irradiance: torch.Tensor      # [3]
+
+
+@dataclass(frozen=True)
+class EnvironmentLight:
+    envmap: object                # shadelab.lighting.envmap.EnvMap (rotation and scale applied)
+
+
+def scene_lights(scene) -> list:
+    """The scene's lights as objects, in scene order (environment maps built once per scene)."""
+    cached = scene.__dict__.get("_lights")
+    if cached is not None:
+        return cached
+    out = []
+    for spec in scene.lights:
+        kind = spec["type"]
+        if kind == "point":
+            out.append(PointLight(torch.tensor(spec["position"], dtype=torch.float64),
+                                  torch.tensor(spec["intensity"], dtype=torch.float64)))
+        elif kind == "directional":
+            d = torch.tensor(spec["direction"], dtype=torch.float64)
+            out.append(DirectionalLight(d / d.norm(), torch.tensor(spec["irradiance"], dtype=torch.float64)))
+        elif kind == "environment":
+            from shadelab.lighting.envmap import EnvMap
+            out.append(EnvironmentLight(EnvMap.from_light(spec)))
+        else:  # the schema admits no other type
+            raise ValueError(f"unknown light type {kind!r}")
+    scene.__dict__["_lights"] = out
+    return out
+
+
+def incident(light, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(wi ``[M, 3]`` unit towards the light, E ``[M, 3]`` irradiance at normal incidence, distance ``[M]``)
+    of a point or directional light at world points ``x`` ``[M, 3]`` (float64)."""
+    if isinstance(light, PointLight):
+        d = light.position.to(x.dtype) - x
+        r = d.norm(dim=-1).clamp_min(1e-300)
+        return d / r[:, None], light.intensity.to(x.dtype) / (r * r)[:, None], r
+    if isinstance(light, DirectionalLight):
+        m = x.shape[0]
+        wi = (-light.direction).to(x.dtype).expand(m, 3)
+        return wi, light.irradiance.to(x.dtype).expand(m, 3), torch.full((m,), float("inf"), dtype=x.dtype)
+    raise TypeError(f"incident() takes point and directional lights, not {type(light).__name__}")

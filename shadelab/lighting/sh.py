@@ -1,0 +1,445 @@
+"""Real spherical harmonics: evaluation, projection, zonal convolution and rotation.
+
+Convention (DESIGN.md, "Lighting conventions"): real SH in Sloan's orthonormal form *without* the
+Condon-Shortley phase, polar axis world +Y, coefficient index ``i = l (l + 1) + m``
+(``-l <= m <= l``), ``bands`` = L means degrees ``l = 0 .. L - 1`` and ``L**2`` coefficients.
+
+The SH frame is the world frame relabelled cyclically, (x', y', z') = (world z, world x, world y),
+which keeps it right-handed: the polar angle is measured from world +Y (cos theta = d.y) and the
+azimuth phi = atan2(d.x, d.z) from world +Z towards world +X (the same azimuth the ``sky`` map uses).
+So::
+
+    Y_lm(d) = sqrt(2) K_lm P_l^m(cos theta) cos(m phi)        m > 0
+    Y_l0(d) =         K_l0 P_l^0(cos theta)
+    Y_lm(d) = sqrt(2) K_l|m| P_l^|m|(cos theta) sin(|m| phi)  m < 0
+    K_lm = sqrt((2l + 1) / (4 pi) * (l - m)! / (l + m)!),   P_l^m without the (-1)^m phase,
+
+and band 1 is simply ``Y_1,-1 = c x``, ``Y_1,0 = c y``, ``Y_1,1 = c z`` (world coordinates,
+``c = sqrt(3 / (4 pi))``).
+
+Evaluation uses the standard stable recurrences: the fully normalised associated Legendre functions
+``Pbar_l^m = K_lm P_l^m / sin^m theta`` (polynomials in cos theta), started from
+``Pbar_m^m = sqrt((2m+1)/(4 pi) prod_{k<=m} (2k-1)/(2k))`` and raised in l with
+``Pbar_l^m = a_l^m (z Pbar_{l-1}^m - Pbar_{l-2}^m / a_{l-1}^m)``, ``a_l^m = sqrt((4l^2-1)/(l^2-m^2))``
+(Holmes and Featherstone 2002, Eq. 11-12), times ``Re / Im (x' + i y')^m = sin^m theta cos / sin(m
+phi)`` by the complex-power recurrence: no trigonometric call, no overflow up to high degrees.
+
+Zonal convolution (Funk-Hecke; Ramamoorthi and Hanrahan 2001, "An Efficient Representation for
+Irradiance Environment Maps", Eq. 7-9): a kernel k(n . w) that is rotationally symmetric about n acts
+on SH coefficients band by band, ``(k * L)_lm = Lambda_l L_lm`` with ``Lambda_l = sqrt(4 pi / (2l+1))
+k_l``, ``k_l`` the kernel's zonal SH coefficient about +Y. For the clamped cosine these eigenvalues are
+Ramamoorthi-Hanrahan's ``A^_l``: ``A^_0 = pi``, ``A^_1 = 2 pi / 3``, odd ``l > 1``: 0, even ``l``:
+``A^_l = 2 pi (-1)^(l/2 - 1) / ((l + 2)(l - 1)) * l! / (2^l ((l/2)!)^2)`` (``A^_2 = pi / 4``), so the
+irradiance is ``E(n) = sum_lm A^_l L_lm Y_lm(n)``.
+
+Rotation: ``sh_rotation(R, bands)`` is the block-diagonal matrix ``M`` with
+``M_ij = integral Y_i(d) Y_j(R^-1 d) dw``, so that ``M @ c`` are the coefficients of the rotated
+function ``g(d) = f(R^-1 d)``. It is computed by an exact quadrature (Gauss-Legendre in cos theta times
+a uniform rule in phi, exact for the degree-2(L-1) products it integrates), which makes it exact to
+rounding for any rotation, proper or not.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+import torch
+
+from shadelab.lighting.latlong import rotation_y
+
+__all__ = ["sh_eval", "sh_reconstruct", "sh_project", "sh_project_envmap", "sphere_quadrature",
+           "zonal_convolution_coeffs", "zonal_kernel_coeffs", "convolve_zonal", "sh_rotation",
+           "rotate", "irradiance_from_sh", "sh_index", "sh_bands", "band_of_index"]
+
+F64 = torch.float64
+
+
+# ------------------------------------------------------------------------------------- indexing
+
+def sh_index(l: int, m: int) -> int:
+    """Flat index ``l (l + 1) + m`` of coefficient (l, m)."""
+    if not -l <= m <= l:
+        raise ValueError(f"m = {m} outside [-{l}, {l}]")
+    return l * (l + 1) + m
+
+
+def sh_bands(num_coeffs: int) -> int:
+    """Bands L of a coefficient vector of length ``L**2`` (an error if it is not a square)."""
+    b = math.isqrt(int(num_coeffs))
+    if b * b != num_coeffs or b < 1:
+        raise ValueError(f"{num_coeffs} SH coefficients is not a square number of bands")
+    return b
+
+
+def band_of_index(bands: int) -> torch.Tensor:
+    """``[bands**2]`` long: the degree l of every flat index."""
+    return torch.cat([torch.full((2 * l + 1,), l, dtype=torch.long) for l in range(bands)])
+
+
+# ----------------------------------------------------------------------------------- evaluation
+
+def _pbar(z: torch.Tensor, bands: int) -> list[list[torch.Tensor]]:
+    """Fully normalised ``Pbar_l^m(z) = K_lm P_l^m(z) / (1 - z^2)^(m/2)`` as ``out[m][l - m]``."""
+    out: list[list[torch.Tensor]] = []
+    pmm = 1.0 / math.sqrt(4.0 * math.pi)                        # Pbar_0^0 (without the sqrt(2m+1))
+    for m in range(bands):
+        if m > 0:
+            pmm *= math.sqrt((2 * m - 1) / (2 * m))
+        col = [torch.full_like(z, pmm * math.sqrt(2 * m + 1))]
+        if m + 1 < bands:
+            col.append(z * (math.sqrt(2 * m + 3) * pmm * math.sqrt(2 * m + 1)))
+        a_prev = math.sqrt(2 * m + 3) if m + 1 < bands else 0.0
+        for l in range(m + 2, bands):
+            a = math.sqrt((4 * l * l - 1) / (l * l - m * m))
+            col.append(a * (z * col[-1] - col[-2] / a_prev))
+            a_prev = a
+        out.append(col)
+    return out
+
+
+def _assemble(pbar: list[list[torch.Tensor]], cos_m: list[torch.Tensor], sin_m: list[torch.Tensor],
+              bands: int) -> torch.Tensor:
+    terms: list[torch.Tensor | None] = [None] * (bands * bands)
+    root2 = math.sqrt(2.0)
+    for m in range(bands):
+        for l in range(m, bands):
+            p = pbar[m][l - m]
+            if m == 0:
+                terms[l * l + l] = p
+            else:
+                terms[l * l + l + m] = root2 * p * cos_m[m]
+                terms[l * l + l - m] = root2 * p * sin_m[m]
+    return torch.stack(terms, dim=-1)
+
+
+def sh_eval(dirs: torch.Tensor, bands: int) -> torch.Tensor:
+    """All real SH of degree < ``bands`` at world directions.
+
+    Args:
+        dirs: ``[..., 3]`` world-frame directions (normalised here; float32 or float64).
+        bands: number of bands L >= 1 (any L; accurate to rounding well beyond L = 30 in float64).
+
+    Returns:
+        ``[..., L**2]`` in the dtype of ``dirs``, index ``l (l + 1) + m``.
+    """
+    if bands < 1:
+        raise ValueError(f"bands must be >= 1, got {bands}")
+    if not torch.is_floating_point(dirs):
+        dirs = dirs.to(torch.get_default_dtype())
+    d = dirs / torch.linalg.vector_norm(dirs, dim=-1, keepdim=True)
+    xs, ys, zs = d[..., 2], d[..., 0], d[..., 1]                # SH frame: (world z, world x, world y)
+    cos_m, sin_m = [torch.ones_like(xs)], [torch.zeros_like(xs)]
+    for _ in range(1, bands):                                   # (x' + i y')^m = sin^m(theta) e^(i m phi)
+        c, s = cos_m[-1], sin_m[-1]
+        cos_m.append(xs * c - ys * s)
+        sin_m.append(xs * s + ys * c)
+    return _assemble(_pbar(zs, bands), cos_m, sin_m, bands)
+
+
+def _theta_factors(cos_theta: torch.Tensor, sin_theta: torch.Tensor, bands: int) -> torch.Tensor:
+    """The polar factor of every Y_i: ``Y_i(theta, phi) = Theta_i(theta) * Phi_i(phi)`` with
+    ``Phi_i`` = cos(m phi), 1, sin(|m| phi). Shape ``[..., L**2]``."""
+    pbar = _pbar(cos_theta, bands)
+    sin_pow = [torch.ones_like(sin_theta)]
+    for _ in range(1, bands):
+        sin_pow.append(sin_pow[-1] * sin_theta)
+    return _assemble(pbar, sin_pow, sin_pow, bands)
+
+
+def _phi_factors(cos_mphi: torch.Tensor, sin_mphi: torch.Tensor, bands: int) -> torch.Tensor:
+    """``[..., L**2]`` azimuthal factors from ``cos(m phi)``, ``sin(m phi)`` given as ``[..., L]``."""
+    cols = []
+    for l in range(bands):
+        for m in range(-l, l + 1):
+            cols.append(sin_mphi[..., -m] if m < 0 else cos_mphi[..., m])
+    return torch.stack(cols, dim=-1)
+
+
+def sh_reconstruct(coeffs: torch.Tensor, dirs: torch.Tensor) -> torch.Tensor:
+    """The function ``f(d) = sum_i c_i Y_i(d)``.
+
+    Args:
+        coeffs: ``[L**2]`` or ``[L**2, C]`` (world frame).
+        dirs: ``[..., 3]`` world directions.
+
+    Returns:
+        ``[...]`` or ``[..., C]``.
+    """
+    y = sh_eval(dirs.to(coeffs.dtype), sh_bands(coeffs.shape[0]))
+    return y @ coeffs
+
+
+# ----------------------------------------------------------------------------------- projection
+
+def sphere_quadrature(n_theta: int, n_phi: int | None = None,
+                      dtype: torch.dtype = F64) -> tuple[torch.Tensor, torch.Tensor]:
+    """Gauss-Legendre in cos(theta) = d.y times the uniform rule in phi.
+
+    Exact for spherical polynomials of degree <= 2 n_theta - 1 whose azimuthal frequency is
+    < n_phi (default ``2 * n_theta``); e.g. the product of two functions of L bands needs
+    ``n_theta >= L`` and ``n_phi >= 2L - 1``.
+
+    Returns:
+        ``(dirs [n_theta * n_phi, 3] world, weights [n_theta * n_phi])``, weights summing to 4 pi.
+    """
+    n_phi = 2 * n_theta if n_phi is None else n_phi
+    z, wz = np.polynomial.legendre.leggauss(n_theta)
+    phi = (np.arange(n_phi) + 0.5) * (2 * np.pi / n_phi)
+    zz, pp = np.meshgrid(z, phi, indexing="ij")
+    s = np.sqrt(np.maximum(0.0, 1.0 - zz ** 2))
+    dirs = np.stack([s * np.sin(pp), zz, s * np.cos(pp)], axis=-1).reshape(-1, 3)
+    w = np.repeat(wz * (2 * np.pi / n_phi), n_phi)
+    return torch.as_tensor(dirs, dtype=dtype), torch.as_tensor(w, dtype=dtype)
+
+
+def sh_project(fn_or_values: Callable[[torch.Tensor], torch.Tensor] | torch.Tensor, dirs: torch.Tensor,
+               weights: torch.Tensor, bands: int) -> torch.Tensor:
+    """Project a function on the sphere by quadrature: ``c_i = sum_n w_n f(d_n) Y_i(d_n)``.
+
+    Args:
+        fn_or_values: a callable ``[N, 3] -> [N]`` or ``[N, C]``, or its values ``[N]`` / ``[N, C]``.
+        dirs: ``[N, 3]`` world-frame quadrature directions.
+        weights: ``[N]`` quadrature weights (solid angle, summing to 4 pi for the full sphere).
+        bands: L.
+
+    Returns:
+        ``[L**2]`` or ``[L**2, C]`` coefficients (world frame), in the dtype of ``weights``.
+    """
+    values = fn_or_values(dirs) if callable(fn_or_values) else fn_or_values
+    values = torch.as_tensor(values).to(weights.dtype)
+    y = sh_eval(dirs.to(weights.dtype), bands)                   # [N, L^2]
+    wv = values * (weights if values.ndim == 1 else weights[:, None])
+    return y.transpose(0, 1) @ wv
+
+
+def _clenshaw_curtis(n: int) -> np.ndarray:
+    """Clenshaw-Curtis weights on the nodes x_j = cos(j pi / n), j = 0..n, for integrals over
+    [-1, 1]: exact for polynomials of degree <= n (Waldvogel 2006)."""
+    if n == 0:
+        return np.array([2.0])
+    j = np.arange(n + 1)
+    w = np.ones(n + 1)
+    for k in range(1, n // 2 + 1):
+        b = 1.0 if 2 * k == n else 2.0
+        w -= b / (4 * k * k - 1) * np.cos(2 * k * j * np.pi / n)
+    c = np.full(n + 1, 2.0)
+    c[0] = c[-1] = 1.0
+    return c * w / n
+
+
+def sh_project_envmap(envmap, bands: int, mode: str = "bilinear") -> torch.Tensor:
+    """SH coefficients of an environment map's radiance, in the world frame (rotation and scale in).
+
+    The integrals are separable over the lat-long grid (polar factor times azimuthal factor), and
+    each mode integrates its own reading of the texels exactly:
+
+    * ``"bilinear"`` (default): the function :meth:`EnvMap.lookup` returns, i.e. Mitsuba 3's bilinear
+      interpolation of the texel values between the grid nodes. Along phi each texel's tent of width
+      2 dphi integrates against cos/sin(m phi) in closed form (``dphi sinc^2(m dphi / 2)``); along
+      theta, piecewise Gauss-Legendre on each node interval. This is what a renderer lit by the
+      map sees, so ``c_00 sqrt(4 pi)`` is the exact integral of ``lookup``.
+    * ``"texel"``: piecewise-constant texels over their cells (``EnvMap.texel_solid_angles``' cells),
+      the classic solid-angle-weighted texel sum with exact cell integrals of Y_i.
+    * ``"nodes"``: the texel values as point samples of a band-limited field at the node directions,
+      integrated by Clenshaw-Curtis in cos(theta) (the rows are its nodes, x_j = cos(j pi / (H - 1)))
+      times the trapezoid rule in phi: the degree-l coefficients of a field of degree p are exact
+      when p + l <= H - 1 and p + l < W (``sh_random`` maps are recovered to rounding).
+
+    Args:
+        envmap: a :class:`shadelab.lighting.envmap.EnvMap` (or an ``[H, W, 3]`` lat-long tensor).
+        bands: L.
+        mode: ``"bilinear"``, ``"texel"`` or ``"nodes"``.
+
+    Returns:
+        ``[L**2, 3]`` world-frame coefficients, in the map's dtype.
+    """
+    latlong = envmap.latlong if hasattr(envmap, "latlong") else torch.as_tensor(envmap)
+    rotate_deg = float(getattr(envmap, "rotate_deg", 0.0))
+    lat = latlong.to(F64)
+    h, w = lat.shape[:2]
+    dphi = 2 * math.pi / w
+    dth = math.pi / (h - 1)
+    # Node azimuths in the map frame, phi_map = 2 pi u; the SH azimuth is phi_sh = pi - phi_map
+    # (map direction (sin phi sin theta, cos theta, -cos phi sin theta)).
+    phi_sh = math.pi - (torch.arange(w, dtype=F64) + 0.5) * dphi
+    m = torch.arange(bands, dtype=F64)
+    mphi = phi_sh[:, None] * m
+    half = m * dphi / 2
+    sinc = torch.where(half == 0, torch.ones_like(half), torch.sin(half) / half.clamp(min=1e-300))
+    if mode == "bilinear":          # a tent of half-width dphi: dphi sinc^2(m dphi / 2)
+        damp = dphi * sinc ** 2
+    elif mode == "texel":           # a box of width dphi: dphi sinc(m dphi / 2)
+        damp = dphi * sinc
+    elif mode == "nodes":
+        damp = torch.full_like(m, dphi)
+    else:
+        raise ValueError(f"unknown mode {mode!r}; known: bilinear, texel, nodes")
+    phi_tab = _phi_factors(torch.cos(mphi) * damp, torch.sin(mphi) * damp, bands)      # [W, L^2]
+
+    if mode == "nodes":
+        wts = torch.as_tensor(_clenshaw_curtis(h - 1), dtype=F64)                     # [H]
+        th = torch.arange(h, dtype=F64) * dth
+        theta_tab = _theta_factors(torch.cos(th), torch.sin(th), bands) * wts[:, None]
+    else:
+        # Piecewise Gauss-Legendre on [theta_k, theta_k+1]: exact to rounding for these smooth factors.
+        n = 16 + math.ceil(2 * bands * dth)
+        x, wx = np.polynomial.legendre.leggauss(n)
+        t = torch.as_tensor((x + 1) / 2, dtype=F64)                                   # [n] in [0, 1]
+        wt = torch.as_tensor(wx / 2, dtype=F64)
+        k = torch.arange(h - 1, dtype=F64)[:, None]
+        theta_tab = torch.zeros(h, bands * bands, dtype=F64)
+        if mode == "bilinear":      # node k's tent falls from 1 at theta_k to 0 at theta_k+1
+            th = (k + t) * dth                                                        # [H-1, n]
+            f = _theta_factors(torch.cos(th), torch.sin(th), bands) * (torch.sin(th) * wt * dth)[..., None]
+            theta_tab[:-1] += ((1 - t)[:, None] * f).sum(1)
+            theta_tab[1:] += (t[:, None] * f).sum(1)
+        else:                       # cell of node k: [theta_k - dth/2, theta_k + dth/2], clipped:
+            # integrate each half interval on its own (the cell boundary is a kink)
+            for a, rows in ((0.0, slice(None, -1)), (0.5, slice(1, None))):
+                th2 = (k + a + 0.5 * t) * dth
+                f2 = _theta_factors(torch.cos(th2), torch.sin(th2), bands) * \
+                    (torch.sin(th2) * wt * 0.5 * dth)[..., None]
+                theta_tab[rows] += f2.sum(1)
+    per_column = torch.einsum("hi,hwc->iwc", theta_tab, lat)                         # [L^2, W, 3]
+    coeffs = torch.einsum("iwc,wi->ic", per_column, phi_tab)
+    if rotate_deg % 360.0 != 0.0:
+        coeffs = rotate(coeffs, rotation_y(rotate_deg))
+    return coeffs.to(latlong.dtype)
+
+
+# ---------------------------------------------------------------------------- zonal convolution
+
+def zonal_convolution_coeffs(bands: int, dtype: torch.dtype = F64) -> torch.Tensor:
+    """Ramamoorthi-Hanrahan's clamped-cosine eigenvalues ``A^_l``, l = 0 .. bands - 1.
+
+    ``A^_l = 2 pi integral_0^1 t P_l(t) dt``: pi, 2 pi / 3, pi / 4, 0, -pi / 24, 0, pi / 64, ...
+
+    Returns:
+        ``[bands]``, to multiply ``L_lm`` so that ``E(n) = sum A^_l L_lm Y_lm(n)``.
+    """
+    out = []
+    for l in range(bands):
+        if l == 0:
+            a = math.pi
+        elif l == 1:
+            a = 2 * math.pi / 3
+        elif l % 2:
+            a = 0.0
+        else:
+            h = l // 2
+            a = (2 * math.pi * (-1) ** (h - 1) / ((l + 2) * (l - 1))
+                 * math.exp(math.lgamma(l + 1) - l * math.log(2) - 2 * math.lgamma(h + 1)))
+        out.append(a)
+    return torch.tensor(out, dtype=dtype)
+
+
+def zonal_kernel_coeffs(kernel: Callable[[torch.Tensor], torch.Tensor], bands: int, n: int = 256,
+                        interval: tuple[float, float] = (-1.0, 1.0), dtype: torch.dtype = F64) -> torch.Tensor:
+    """Zonal SH coefficients ``k_l = 2 pi integral k(t) Y_l0(t) dt`` of a kernel about +Y.
+
+    Args:
+        kernel: ``k(t)`` of ``t = cos`` (angle to the axis), ``[n] -> [n]``.
+        bands: L.
+        n: Gauss-Legendre points (exact for kernels polynomial on ``interval`` of degree < 2n - L).
+        interval: ``(a, b)`` within [-1, 1] outside which the kernel is zero: give its support, so
+            that a kink at its edge (the clamped cosine's at t = 0) does not spoil the quadrature.
+
+    Returns:
+        ``[bands]``; ``convolve_zonal(c, k_l, kind="sh")`` applies the kernel.
+    """
+    a, b = (float(v) for v in interval)
+    if not -1.0 <= a < b <= 1.0:
+        raise ValueError(f"interval {interval} is not inside [-1, 1]")
+    x, wx = np.polynomial.legendre.leggauss(n)
+    t = torch.as_tensor(a + (b - a) * (x + 1) / 2, dtype=F64)
+    wt = torch.as_tensor(wx * (b - a) / 2, dtype=F64)
+    y0 = torch.stack(_pbar(t, bands)[0], dim=-1)                # Y_l0 along the axis: [n, L]
+    k = torch.as_tensor(kernel(t), dtype=F64)
+    return (2 * math.pi * (wt * k) @ y0).to(dtype)
+
+
+def convolve_zonal(coeffs: torch.Tensor, zonal_per_band: torch.Tensor, kind: str = "eigenvalue") -> torch.Tensor:
+    """Convolve an SH function with a zonal kernel, band by band.
+
+    Args:
+        coeffs: ``[L**2]`` or ``[L**2, ...]`` world-frame coefficients.
+        zonal_per_band: ``[L]``. With ``kind="eigenvalue"`` (default) the Funk-Hecke eigenvalues
+            ``Lambda_l`` that already include ``sqrt(4 pi / (2l + 1))`` (e.g.
+            :func:`zonal_convolution_coeffs`); with ``kind="sh"`` the kernel's own zonal SH
+            coefficients ``k_l`` (e.g. :func:`zonal_kernel_coeffs`), multiplied here by
+            ``sqrt(4 pi / (2l + 1))``.
+
+    Returns:
+        ``coeffs`` times ``Lambda_l`` per index, same shape.
+    """
+    bands = sh_bands(coeffs.shape[0])
+    z = torch.as_tensor(zonal_per_band, dtype=coeffs.dtype)
+    if z.shape[0] < bands:
+        raise ValueError(f"{z.shape[0]} zonal values for {bands} bands")
+    z = z[:bands]
+    if kind == "sh":
+        z = z * torch.sqrt(4 * math.pi / (2 * torch.arange(bands, dtype=coeffs.dtype) + 1))
+    elif kind != "eigenvalue":
+        raise ValueError(f"unknown kind {kind!r}; known: eigenvalue, sh")
+    per_index = z[band_of_index(bands)]
+    return coeffs * per_index.reshape((-1,) + (1,) * (coeffs.ndim - 1))
+
+
+def irradiance_from_sh(coeffs: torch.Tensor, normals: torch.Tensor) -> torch.Tensor:
+    """Irradiance ``E(n) = sum_lm A^_l L_lm Y_lm(n)`` from radiance coefficients.
+
+    Args:
+        coeffs: ``[L**2, C]`` (or ``[L**2]``) world-frame radiance coefficients (L = 3 is the classic
+            nine-term form; higher bands use the general ``A^_l``).
+        normals: ``[..., 3]`` world-frame normals (normalised here).
+
+    Returns:
+        ``[..., C]`` (or ``[...]``) irradiance, in the dtype of ``coeffs``.
+    """
+    bands = sh_bands(coeffs.shape[0])
+    e = convolve_zonal(coeffs, zonal_convolution_coeffs(bands, coeffs.dtype))
+    return sh_eval(normals.to(coeffs.dtype), bands) @ e
+
+
+# ------------------------------------------------------------------------------------- rotation
+
+def sh_rotation(R: torch.Tensor, bands: int) -> torch.Tensor:
+    """Block-diagonal SH rotation matrix.
+
+    Args:
+        R: ``[..., 3, 3]`` world-frame rotation (orthogonal; improper ones work too).
+        bands: L.
+
+    Returns:
+        ``[..., L**2, L**2]`` (dtype of R, float64 for integer input) with
+        ``M_ij = integral Y_i(d) Y_j(R^-1 d) dw``: ``M @ c`` are the coefficients of
+        ``g(d) = f(R^-1 d)``, the function rotated by R. Exact to rounding (the quadrature is exact
+        for these degree-2(L-1) integrands); entries between different bands are exactly zero.
+    """
+    R = torch.as_tensor(R)
+    dtype = R.dtype if torch.is_floating_point(R) else F64
+    Rd = R.to(F64)
+    dirs, w = sphere_quadrature(max(bands, 1), max(2 * bands, 2))
+    y = sh_eval(dirs, bands)                                     # [K, L^2]
+    rotated = dirs @ Rd                                          # rows R^T d = R^-1 d: [..., K, 3]
+    y_rot = sh_eval(rotated, bands)                              # [..., K, L^2]
+    M = torch.einsum("ki,...kj->...ij", y * w[:, None], y_rot)
+    band = band_of_index(bands)
+    M = M * (band[:, None] == band[None, :])
+    return M.to(dtype)
+
+
+def rotate(coeffs: torch.Tensor, R: torch.Tensor) -> torch.Tensor:
+    """Coefficients of ``g(d) = f(R^-1 d)`` from those of f.
+
+    Args:
+        coeffs: ``[L**2]`` or ``[L**2, C]`` world-frame coefficients.
+        R: ``[3, 3]`` world-frame rotation.
+
+    Returns:
+        Same shape and dtype as ``coeffs``.
+    """
+    M = sh_rotation(torch.as_tensor(R).to(F64), sh_bands(coeffs.shape[0])).to(coeffs.dtype)
+    return M @ coeffs

@@ -1,0 +1,1 @@
+"""Rasterisation: the GBuffer type, the visibility pass (pyrender, in gl.py), surface points."""

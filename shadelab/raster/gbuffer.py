@@ -1,0 +1,380 @@
+"""The G-buffer: a frozen, batched, channel-last record of what each pixel's centre ray hit.
+
+PyTorch3D's ``Fragments`` is the model. Stored: the visibility (``mask``, ``instance_id``,
+``triangle_id``) and the exact float64 ``barycentric`` coordinates. Every other channel is a declared
+attribute (:data:`CHANNEL_SPECS`: shape, frame, meaning), derived from the meshes on first access only
+and cached, so a technique's ``needs`` decide which are ever computed.
+
+Channels (all ``[B, H, W, C]``, channel-last, world frame, zero on the background; ``dtype`` float32
+unless asked otherwise):
+
+=================== == ====================================================================
+position             3 the hit point on the pixel's ray
+geometric_normal     3 the triangle's unit normal, on the side of its vertex normals
+normal               3 the interpolated vertex normal, renormalised
+shading_normal       3 ``normal`` perturbed by the material's height or normal map (= normal without)
+tangent              3 the interpolated vertex tangent, orthonormalised against shading_normal
+bitangent            3 shading_normal x tangent: (tangent, bitangent, shading_normal) is right-handed
+uv                   2 interpolated texture coordinates (0 for meshes without them)
+view                 3 unit vector from the surface to the eye
+depth                1 distance from the eye along the ray
+=================== == ====================================================================
+
+``gb.material(name)`` samples a material parameter at every pixel; ``gb.interpolate(values)``
+interpolates per-vertex values with the exact barycentrics (Gouraud); ``gb.pixels()`` compacts the
+foreground to ``[N, C]`` with a ``scatter`` back, so kernels never shade the background.
+``gb.restricted(needs)`` is the same G-buffer that refuses to derive a channel outside ``needs``
+(:class:`UndeclaredChannelError`): the protocol tests shade through it, so a kernel that reads a channel
+it did not declare fails.
+
+>>> spec = CHANNEL_SPECS["normal"]
+>>> (spec.components, spec.frame)
+(3, 'world')
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field, replace
+from typing import Iterator, Sequence
+
+import torch
+
+from shadelab.geometry.frames import F64, tangent_frame, unit
+from shadelab.geometry.rays import moller_trumbore
+from shadelab.raster.surface import SceneArrays, interpolate, shading_normals
+from shadelab.scene import Scene
+
+__all__ = ["GBuffer", "Pixels", "CHANNELS", "CHANNEL_SPECS", "ChannelSpec", "UndeclaredChannelError"]
+
+
+@dataclass(frozen=True)
+class ChannelSpec:
+    """One derived channel: ``components`` C of ``[B, H, W, C]``, its ``frame``, and what it holds."""
+
+    name: str
+    components: int
+    frame: str
+    doc: str
+
+
+CHANNEL_SPECS: dict[str, ChannelSpec] = {s.name: s for s in (
+    ChannelSpec("position", 3, "world", "the hit point on the pixel's ray"),
+    ChannelSpec("geometric_normal", 3, "world", "the triangle's unit normal, on the side of its vertex normals"),
+    ChannelSpec("normal", 3, "world", "the interpolated vertex normal, renormalised"),
+    ChannelSpec("shading_normal", 3, "world", "normal after the material's height or normal map (= normal without)"),
+    ChannelSpec("tangent", 3, "world", "the interpolated vertex tangent, orthonormalised against shading_normal"),
+    ChannelSpec("bitangent", 3, "world", "shading_normal x tangent (right-handed frame)"),
+    ChannelSpec("uv", 2, "texture", "interpolated texture coordinates (0 for meshes without them)"),
+    ChannelSpec("view", 3, "world", "unit vector from the surface to the eye"),
+    ChannelSpec("depth", 1, "camera", "distance from the eye along the ray"),
+)}
+
+#: Derived channel name -> number of components.
+CHANNELS = {name: s.components for name, s in CHANNEL_SPECS.items()}
+
+
+class UndeclaredChannelError(KeyError):
+    """A restricted G-buffer was asked for a channel outside the ``needs`` it was restricted to."""
+
+
+class _Channel:
+    """A declared channel attribute: ``[B, H, W, C]`` on a GBuffer, ``[N, C]`` on its Pixels."""
+
+    def __init__(self, compact: bool):
+        self.compact = compact
+
+    def __set_name__(self, owner, name: str) -> None:
+        self.name = name
+        s = CHANNEL_SPECS[name]
+        shape = "[N, {}]".format(s.components) if self.compact else "[B, H, W, {}]".format(s.components)
+        self.__doc__ = f"``{shape}`` {s.frame} frame, the G-buffer's dtype: {s.doc}."
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self
+        return obj[self.name]
+
+
+@dataclass(frozen=True, eq=False)
+class Pixels:
+    """The foreground of a G-buffer compacted to ``N`` pixels (all cameras together).
+
+    ``index`` ``[N]`` flat indices into ``[B * H * W]``; ``batch`` ``[N]`` the camera of each pixel;
+    ``instance`` and ``triangle`` ``[N]``. Channels by attribute or ``px[name]`` are ``[N, C]``.
+    """
+
+    gbuffer: "GBuffer"
+    index: torch.Tensor
+    batch: torch.Tensor
+    instance: torch.Tensor
+    triangle: torch.Tensor
+
+    position = _Channel(compact=True)
+    geometric_normal = _Channel(compact=True)
+    normal = _Channel(compact=True)
+    shading_normal = _Channel(compact=True)
+    tangent = _Channel(compact=True)
+    bitangent = _Channel(compact=True)
+    uv = _Channel(compact=True)
+    view = _Channel(compact=True)
+    depth = _Channel(compact=True)
+
+    @property
+    def count(self) -> int:
+        return int(self.index.numel())
+
+    def __len__(self) -> int:
+        return self.count
+
+    def __getitem__(self, name: str) -> torch.Tensor:
+        return self.gbuffer._compact(name)
+
+
+    def material(self, name: str) -> torch.Tensor:
+        """Material parameter ``name`` per pixel ``[N, C]`` (zeros where an object's model lacks it)."""
+        return self.gbuffer._material_compact(name)
+
+    def scatter(self, values: torch.Tensor, fill: float = 0.0) -> torch.Tensor:
+        """Put ``[N, C]`` (or ``[N]``) values back into a ``[B, H, W, C]`` (``[B, H, W]``) image."""
+        gb = self.gbuffer
+        tail = values.shape[1:]
+        out = torch.full((gb.batch_size * gb.height * gb.width, *tail), fill, dtype=values.dtype)
+        out[self.index] = values
+        return out.reshape(gb.batch_size, gb.height, gb.width, *tail)
+
+    def objects(self) -> Iterator[tuple[int, torch.Tensor]]:
+        """``(instance id, bool mask [N])`` for each object present in the foreground."""
+        for k in torch.unique(self.instance).tolist():
+            yield int(k), self.instance == k
+
+
+@dataclass(frozen=True, eq=False)
+class GBuffer:
+    """A batched G-buffer (PyTorch3D's ``Fragments`` is the model). See the module docstring.
+
+    Stored: ``mask`` ``[B, H, W]`` bool; ``instance_id``, ``triangle_id`` ``[B, H, W]`` int64 (-1 on the
+    background; the triangle index is local to its instance); ``barycentric`` ``[B, H, W, 3]`` float64.
+    Derived channels are attributes (``gb.normal``) computed on first access.
+    """
+
+    scene: Scene
+    width: int
+    height: int
+    mask: torch.Tensor
+    instance_id: torch.Tensor
+    triangle_id: torch.Tensor
+    barycentric: torch.Tensor
+    dtype: torch.dtype = torch.float32
+    _fg: torch.Tensor = field(default=None, repr=False)          # flat foreground indices [N]
+    _ray_o: torch.Tensor = field(default=None, repr=False)       # [B, 3] float64 camera positions
+    _ray_d: torch.Tensor = field(default=None, repr=False)       # [N, 3] float64 unit ray directions
+    _ray_t: torch.Tensor = field(default=None, repr=False)       # [N] float64 hit distances
+    _cache: dict = field(default_factory=dict, repr=False)
+    _allowed: frozenset | None = field(default=None, repr=False)  # restricted(): the declared channels
+
+    position = _Channel(compact=False)
+    geometric_normal = _Channel(compact=False)
+    normal = _Channel(compact=False)
+    shading_normal = _Channel(compact=False)
+    tangent = _Channel(compact=False)
+    bitangent = _Channel(compact=False)
+    uv = _Channel(compact=False)
+    view = _Channel(compact=False)
+    depth = _Channel(compact=False)
+
+    @classmethod
+    def assemble(cls, scene: Scene, width: int, height: int, gid: torch.Tensor, dtype: torch.dtype = torch.float32,
+                 arrays: SceneArrays | None = None, hits: tuple[torch.Tensor, torch.Tensor] | None = None) -> "GBuffer":
+        """A GBuffer from global face ids per pixel ``[B, H, W]`` (-1 background); ``hits``: the float64
+        distances ``[N]`` and barycentrics ``[N, 3]`` of the foreground when already known."""
+        b = len(scene.cameras)
+        arrays = arrays or SceneArrays.of(scene)
+        mask = gid >= 0
+        fg = mask.reshape(-1).nonzero().squeeze(1)
+        gface = gid.reshape(-1)[fg]
+        offsets = arrays.face_offsets
+        inst = torch.searchsorted(offsets, gid.clamp_min(0), right=True) - 1
+        instance = torch.where(mask, inst, -1)
+        triangle = torch.where(mask, gid - offsets[inst.clamp(0, len(scene.objects) - 1)], -1)
+        origins = torch.stack([c.origin() for c in scene.cameras])                   # [B, 3]
+        dirs = torch.stack([c.ray_directions(width, height) for c in scene.cameras]).reshape(-1, 3)[fg]
+        if hits is None:
+            o = origins[fg // (height * width)]
+            hits = moller_trumbore(o, dirs, arrays.vertices[arrays.faces[gface]])
+        t, bary_fg = hits
+        bary = torch.zeros(b * height * width, 3, dtype=F64)
+        bary[fg] = bary_fg
+        gb = cls(scene=scene, width=width, height=height, mask=mask, instance_id=instance,
+                     triangle_id=triangle, barycentric=bary.reshape(b, height, width, 3), dtype=dtype,
+                     _fg=fg, _ray_o=origins, _ray_d=dirs, _ray_t=t)
+        gb.__dict__["_arrays"] = arrays
+        return gb
+
+    @property
+    def batch_size(self) -> int:
+        return int(self.mask.shape[0])
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return (self.batch_size, self.height, self.width)
+
+    @property
+    def computed(self) -> set[str]:
+        """Names of the derived channels computed so far (for tests of laziness)."""
+        return {k[1] for k in self._cache if k[0] == "compact64"}
+
+    # ----------------------------------------------------------------------------------- compact
+
+    @functools.cached_property
+    def _arrays(self) -> SceneArrays:
+        return SceneArrays.of(self.scene)
+
+    @functools.cached_property
+    def _pixels(self) -> Pixels:
+        flat_inst = self.instance_id.reshape(-1)[self._fg]
+        flat_tri = self.triangle_id.reshape(-1)[self._fg]
+        batch = self._fg // (self.height * self.width)
+        return Pixels(self, self._fg, batch, flat_inst, flat_tri)
+
+    def pixels(self) -> Pixels:
+        """The foreground compacted to ``[N, C]``; ``.scatter`` puts results back."""
+        return self._pixels
+
+    @functools.cached_property
+    def _global_face(self) -> torch.Tensor:
+        px = self._pixels
+        return self._arrays.face_offsets[px.instance] + px.triangle
+
+    @functools.cached_property
+    def _bary(self) -> torch.Tensor:
+        return self.barycentric.reshape(-1, 3)[self._fg]
+
+    def _interp64(self, per_vertex: torch.Tensor) -> torch.Tensor:
+        return interpolate(self._arrays, self._global_face, self._bary, per_vertex)
+
+    def _derive(self, name: str) -> torch.Tensor:
+        """Channel ``name`` on the compacted foreground, float64 ``[N, C]`` (see :mod:`shadelab.raster.surface`)."""
+        a = self._arrays
+        if name == "position":
+            return self._interp64(a.vertices)
+        if name == "geometric_normal":
+            return a.face_normals[self._global_face]
+        if name == "normal":
+            return unit(self._interp64(a.normals))
+        if name == "shading_normal":
+            if not any(a.has_bump):
+                return self._compact64("normal")
+            return shading_normals(self.scene, a, self._global_face, self._compact64("normal"),
+                                   self._interp64(a.tangents), self._compact64("uv"))
+        if name == "tangent":
+            return tangent_frame(self._compact64("shading_normal"), self._interp64(a.tangents))[0]
+        if name == "bitangent":
+            return torch.linalg.cross(self._compact64("shading_normal"), self._compact64("tangent"))
+        if name == "uv":
+            return self._interp64(a.uvs)
+        if name == "view":
+            return -self._ray_d
+        if name == "depth":
+            return self._ray_t[:, None]
+        raise KeyError(f"unknown G-buffer channel {name!r}; known: {', '.join(CHANNELS)}")
+
+    def _compact64(self, name: str) -> torch.Tensor:
+        key = ("compact64", name)
+        if key not in self._cache:
+            self._cache[key] = self._derive(name)
+        return self._cache[key]
+
+    def restricted(self, needs: Sequence[str]) -> "GBuffer":
+        """This G-buffer (sharing its cache) that raises :class:`UndeclaredChannelError` when asked for a
+        channel outside ``needs``. Channels that a declared one is derived from stay internal."""
+        unknown = sorted(set(needs) - set(CHANNELS))
+        if unknown:
+            raise KeyError(f"unknown G-buffer channel(s) {', '.join(unknown)}; known: {', '.join(CHANNELS)}")
+        return replace(self, _allowed=frozenset(needs))
+
+    def _check(self, name: str) -> None:
+        if name not in CHANNELS:
+            raise KeyError(f"unknown G-buffer channel {name!r}; known: {', '.join(CHANNELS)}")
+        if self._allowed is not None and name not in self._allowed:
+            raise UndeclaredChannelError(
+                f"G-buffer channel {name!r} was read but not declared in needs ({', '.join(sorted(self._allowed))})")
+
+    def _compact(self, name: str) -> torch.Tensor:
+        self._check(name)
+        key = ("compact", name)
+        if key not in self._cache:
+            self._cache[key] = self._compact64(name).to(self.dtype)
+        return self._cache[key]
+
+    def _material_compact(self, name: str) -> torch.Tensor:
+        key = ("material", name)
+        if key not in self._cache:
+            px = self._pixels
+            uv = self._compact64("uv") if any(o.material.is_textured for o in self.scene.objects) else None
+            channels = None
+            parts = []
+            for k, sel in px.objects():
+                mat = self.scene.objects[k].material
+                if name in mat.params:
+                    vals = mat.sample(name, None if uv is None else uv[sel], int(sel.sum()))
+                    channels = vals.shape[-1]
+                    parts.append((sel, vals))
+            if channels is None:
+                raise KeyError(f"no object of the scene has a material parameter {name!r}")
+            out = torch.zeros(px.count, channels, dtype=F64)
+            for sel, vals in parts:
+                out[sel] = vals.to(F64)
+            self._cache[key] = out.to(self.dtype)
+        return self._cache[key]
+
+    # ------------------------------------------------------------------------------------ images
+
+    def channel(self, name: str) -> torch.Tensor:
+        """Derived channel ``name`` as ``[B, H, W, C]`` (zero on the background)."""
+        self._check(name)
+        key = ("image", name)
+        if key not in self._cache:
+            self._cache[key] = self._pixels.scatter(self._compact(name))
+        return self._cache[key]
+
+    def __getitem__(self, name: str) -> torch.Tensor:
+        return self.channel(name)
+
+    def material(self, name: str) -> torch.Tensor:
+        """Material parameter ``name`` at every pixel ``[B, H, W, C]`` (zero where absent)."""
+        return self._pixels.scatter(self._material_compact(name))
+
+    def interpolate(self, per_vertex: torch.Tensor | Sequence[torch.Tensor]) -> torch.Tensor:
+        """Interpolate per-vertex values with the exact barycentrics: ``[B, H, W, C]``.
+
+        ``per_vertex``: one ``[V_k, C]`` tensor per object, or one ``[sum V_k, C]`` tensor of all
+        objects' vertices in scene order. The result has ``per_vertex``'s dtype.
+        """
+        values = per_vertex if isinstance(per_vertex, torch.Tensor) else torch.cat(list(per_vertex))
+        if values.shape[0] != self._arrays.vertices.shape[0]:
+            raise ValueError(f"expected values for {self._arrays.vertices.shape[0]} vertices, got {values.shape[0]}")
+        squeeze = values.ndim == 1
+        v = values[:, None] if squeeze else values
+        out = self._pixels.scatter(self._interp64(v).to(values.dtype))
+        return out[..., 0] if squeeze else out
+
+    def interpolate_compact(self, per_vertex: torch.Tensor) -> torch.Tensor:
+        """As :meth:`interpolate`, on the compacted foreground ``[N, C]``."""
+        return self._interp64(per_vertex).to(per_vertex.dtype)
+
+    def camera_positions(self) -> torch.Tensor:
+        """World-space eye positions ``[B, 3]`` float64."""
+        return self._ray_o
+
+    def ray_directions(self) -> torch.Tensor:
+        """Unit primary-ray directions of the foreground pixels ``[N, 3]`` float64."""
+        return self._ray_d
+
+    def select(self, cameras: Sequence[int]) -> "GBuffer":
+        """The G-buffer of a subset of the cameras (same per-camera content)."""
+        idx = torch.as_tensor(list(cameras), dtype=torch.long)
+        scene = self.scene.with_spec(cameras=[self.scene.spec["cameras"][i] for i in idx.tolist()])
+        gid = torch.where(self.mask, self._arrays.face_offsets[self.instance_id.clamp_min(0)]
+                          + self.triangle_id, -1)[idx]
+        return GBuffer.assemble(scene, self.width, self.height, gid, self.dtype)

@@ -1,0 +1,1 @@
+"""The reference: the Monte Carlo renderer and the Mitsuba 3 bridge that validates it."""

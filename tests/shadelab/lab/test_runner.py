@@ -1,0 +1,226 @@
+"""The experiment runner: expected rows, skips with reasons, caching, resume, errors, executors."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+
+import pytest
+import torch
+
+from shadelab.errors import ConfigError
+from shadelab.lab.experiment import load_experiment
+from shadelab.lab.runner import COLUMNS, run_experiment
+from techniques.common import direct_delta
+from techniques.registry import REGISTRY, Technique, register
+
+RES = [24, 18]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _test_technique():
+    """A second technique for the tests (registered in this process only, so runs stay inline)."""
+    if "test_unlit" not in REGISTRY:
+        import dataclasses
+
+        @dataclasses.dataclass(frozen=True)
+        class P:
+            gain: float = 1.0
+
+        @register("test_unlit")
+        class Unlit(Technique):
+            survey = "test"
+            Params = P
+            knob = "gain"
+            reads = frozenset({"materials"})
+            needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+
+            def precompute(self, scene):
+                return {"gain": torch.tensor(self.params.gain)}
+
+            def shade(self, gb, scene, state):
+                px = gb.pixels()
+                return px.scatter(direct_delta(gb, scene) * state["gain"])
+    yield
+
+
+def _scene(material, light_pos=(1.5, 3.0, 2.0)):
+    return {"objects": [{"geometry": {"type": "sphere", "subdivisions": 2}, "material": material}],
+            "lights": [{"type": "point", "position": list(light_pos), "intensity": [10, 10, 10]}],
+            "cameras": [{"position": [0, 0.5, 3]}]}
+
+
+def _experiment(**over):
+    doc = {"name": "t", "resolution": RES, "reference": {"spp": 16, "seed": 0, "replicas": 8},
+           "scenes": {"a": _scene({"type": "blinn_phong", "exponent": 20}),
+                      "b": _scene({"type": "blinn_phong", "exponent": 80}, (-2, 2, 2)),
+                      "c": _scene({"type": "lambert"})},
+           "techniques": [{"type": "phong_per_pixel"}, {"type": "test_unlit", "gain": {"sweep": [1.0, 0.5]}}],
+           "metrics": ["rmse", "relmse", "psnr"], "timing": {"repeats": 5, "warmup": 1, "threads": 1},
+           "output": {"images": False}}
+    doc.update(over)
+    return doc
+
+
+def _rows(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def test_three_scenes_by_two_techniques_give_the_expected_rows(tmp_path):
+    res = run_experiment(_experiment(), out_dir=tmp_path, workers=1, progress=False)
+    rows = _rows(tmp_path / "results.csv")
+    assert list(rows[0].keys()) == list(COLUMNS)
+    got = [(r["scene"], r["technique"], json.loads(r["params"]).get("gain"), r["status"]) for r in rows]
+    assert got == [("a", "phong_per_pixel", None, "ok"), ("a", "test_unlit", 1.0, "ok"), ("a", "test_unlit", 0.5, "ok"),
+                   ("b", "phong_per_pixel", None, "ok"), ("b", "test_unlit", 1.0, "ok"), ("b", "test_unlit", 0.5, "ok"),
+                   ("c", "phong_per_pixel", None, "skipped"), ("c", "test_unlit", 1.0, "ok"), ("c", "test_unlit", 0.5, "ok")]
+    skipped = rows[6]
+    assert "needs blinn_phong" in skipped["reason"] and skipped["relmse"] == ""
+    ok = [r for r in rows if r["status"] == "ok"]
+    # phong_per_pixel is exact against the (shadow-free, convex) reference; halving the light is not
+    for r in ok:
+        if r["technique"] == "phong_per_pixel" or json.loads(r["params"])["gain"] == 1.0:
+            assert float(r["relmse"]) < 1e-9
+        else:
+            assert float(r["relmse"]) > 1e-3
+        assert float(r["shade_s"]) > 0 and r["threads"] == "1"
+    assert (tmp_path / "results.md").read_text().count("\n|") >= 9
+    assert list(tmp_path.glob("pareto_*.png"))
+    assert res.stats["rows"] == 8 and res.stats["skipped"] == 1
+
+
+def test_a_technique_entry_restricted_to_some_scenes_has_rows_there_only(tmp_path):
+    doc = _experiment(techniques=[{"type": "phong_per_pixel", "scenes": ["b"]},
+                                  {"type": "test_unlit", "gain": {"sweep": [1.0, 0.5]}, "scenes": ["a", "c"]}])
+    res = run_experiment(doc, out_dir=tmp_path, workers=1, progress=False)
+    got = [(r["scene"], r["technique"], json.loads(r["params"]).get("gain")) for r in _rows(tmp_path / "results.csv")]
+    assert got == [("a", "test_unlit", 1.0), ("a", "test_unlit", 0.5), ("b", "phong_per_pixel", None),
+                   ("c", "test_unlit", 1.0), ("c", "test_unlit", 0.5)]
+    assert res.stats["skipped"] == 0 and all(json.loads(r["params"]).get("scenes") is None for r in res.rows)
+
+
+def test_second_run_hits_every_cache_entry(tmp_path, monkeypatch):
+    monkeypatch.setenv("SHADELAB_CACHE", str(tmp_path / "cache"))
+    first = run_experiment(_experiment(), out_dir=tmp_path / "1", workers=1, progress=False)
+    second = run_experiment(_experiment(), out_dir=tmp_path / "2", workers=1, progress=False)
+    assert second.stats["cache_misses"] == 0 and second.stats["cache_hits"] > 0
+    assert first.stats["cache_misses"] > 0
+    for r1, r2 in zip(first.rows, second.rows):
+        for k in ("relmse", "rmse", "psnr", "precompute_s"):
+            assert r1.get(k) == r2.get(k)
+
+
+def test_a_moved_light_reuses_precomputes_that_do_not_read_lights(tmp_path):
+    exp = _experiment()
+    run_experiment(exp, out_dir=tmp_path / "1", workers=1, progress=False)
+    moved = _experiment()
+    moved["scenes"]["a"]["lights"][0]["position"] = [0.0, 4.0, 1.0]
+    res = run_experiment(moved, out_dir=tmp_path / "2", workers=1, progress=False)
+    a_rows = [r for r in res.rows if r["scene"] == "a" and r["technique"] == "test_unlit"]
+    assert all(r["precompute_cached"] for r in a_rows)
+
+
+def test_interrupted_run_resumed_equals_uninterrupted(tmp_path):
+    full = run_experiment(_experiment(), out_dir=tmp_path / "full", workers=1, progress=False)
+    part = tmp_path / "part"
+    run_experiment(_experiment(), out_dir=part, workers=1, progress=False)
+    rows_dir = part / "rows"
+    files = sorted(rows_dir.glob("*.json"))
+    for f in files[::2]:                               # as if interrupted: some rows never written
+        f.unlink()
+    (part / "results.csv").unlink()
+    resumed = run_experiment(_experiment(), out_dir=part, resume=True, workers=1, progress=False)
+    assert resumed.stats["rows"] + resumed.stats["skipped"] == len(files[::2])
+    keys = ["scene", "scene_params", "technique", "params", "status", "reason", "relmse", "rmse", "psnr"]
+    strip = lambda rows: [{k: r.get(k) for k in keys} for r in rows]
+    assert strip(resumed.rows) == strip(full.rows)
+    assert len(_rows(part / "results.csv")) == len(full.rows)
+
+
+def test_scene_sweeps_by_grid_and_zip(tmp_path):
+    exp = _experiment(scenes={"a": _scene({"type": "blinn_phong"})},
+                      sweep={"scenes.a.objects.0.material.exponent": [10, 40]},
+                      zip={"scenes.a.lights.0.position": [[1, 3, 2], [-1, 3, 2]],
+                           "scenes.a.lights.0.intensity": [[5, 5, 5], [9, 9, 9]]},
+                      techniques=[{"type": "phong_per_pixel"}])
+    e = load_experiment(exp)
+    assert [sp.params for sp in e.scene_points] == [
+        {"scenes.a.objects.0.material.exponent": 10, "scenes.a.lights.0.position": [1, 3, 2], "scenes.a.lights.0.intensity": [5, 5, 5]},
+        {"scenes.a.objects.0.material.exponent": 10, "scenes.a.lights.0.position": [-1, 3, 2], "scenes.a.lights.0.intensity": [9, 9, 9]},
+        {"scenes.a.objects.0.material.exponent": 40, "scenes.a.lights.0.position": [1, 3, 2], "scenes.a.lights.0.intensity": [5, 5, 5]},
+        {"scenes.a.objects.0.material.exponent": 40, "scenes.a.lights.0.position": [-1, 3, 2], "scenes.a.lights.0.intensity": [9, 9, 9]}]
+    assert e.scene_points[3].scene.objects[0].material.params["exponent"].item() == 40
+    res = run_experiment(exp, out_dir=tmp_path, workers=1, progress=False)
+    assert len(res.rows) == 4 and len({r["scene_params"] for r in res.rows}) == 4
+
+
+@pytest.mark.parametrize("change, field, words", [
+    ({"techniques": [{"type": "nope"}]}, "techniques[0].type", "unknown technique 'nope'"),
+    ({"techniques": [{"type": "phong_per_pixel", "resolution": 4}]}, "techniques[0].resolution", "unknown parameter"),
+    ({"techniques": [{"type": "test_unlit", "gain": {"sweep": []}}]}, "techniques[0].gain.sweep", "non-empty"),
+    ({"metrics": ["rmse", "sharpness"]}, "metrics[1]", "unknown metric 'sharpness'"),
+    ({"resolution": [24]}, "resolution", "list of 2"),
+    ({"reference": {"spp": 4}}, "reference.spp", ">= 8"),
+    ({"scenes": {"a": "missing.yaml"}}, "scenes.a", "not found"),
+    ({"scenes": {"a": {"objects": [{"geometry": {"type": "cube"}}], "cameras": [{"position": [0, 0, 3]}]}}},
+     "scenes.a.objects[0].geometry.type", "unknown geometry type"),
+    ({"scenes": {"a": _scene({"type": "plastic"})}}, "scenes.a.objects[0].material.type", "unknown material model"),
+    ({"sweep": {"scenes.a.objects.3.material.exponent": [1, 2]}}, "sweep.scenes.a.objects.3.material.exponent", "no list item"),
+    ({"sweep": {"techniques.0.gain": [1]}}, "sweep.techniques.0.gain", "a sweep path starts with"),
+    ({"zip": {"scenes.a.objects.0.material.exponent": [1, 2], "scenes.b.objects.0.material.exponent": [3]}}, "zip",
+     "equal length"),
+    ({"colour": "red"}, "colour", "unknown key"),
+    ({"techniques": [{"type": "test_unlit", "scenes": ["a", "z"]}]}, "techniques[0].scenes[1]", "unknown scene 'z'"),
+    ({"techniques": [{"type": "test_unlit", "scenes": "a"}]}, "techniques[0].scenes", "list of scene names"),
+])
+def test_malformed_experiments_give_one_message_and_write_nothing(tmp_path, change, field, words):
+    out = tmp_path / "out"
+    with pytest.raises(ConfigError) as info:
+        run_experiment(_experiment(**change), out_dir=out, workers=1, progress=False)
+    assert info.value.field == field, str(info.value)
+    assert words in str(info.value), str(info.value)
+    assert not out.exists()
+
+
+def test_experiment_file_errors_name_the_file(tmp_path):
+    p = tmp_path / "e.yaml"
+    p.write_text("name: x\nscenes: {a: nope.yaml}\ntechniques: [{type: phong_per_pixel}]\n")
+    with pytest.raises(ConfigError) as info:
+        load_experiment(p)
+    assert str(p) in str(info.value) and "scenes.a" in str(info.value)
+
+
+def _plain_experiment():
+    """Registered techniques only (worker processes and Ray tasks import the registry afresh)."""
+    return _experiment(techniques=[{"type": "phong_per_pixel"}])
+
+
+@pytest.mark.parametrize("executor", ["local", "ray"])
+def test_parallel_executors_give_the_same_rows_as_inline(tmp_path, executor):
+    if executor == "ray":
+        pytest.importorskip("ray")
+    inline = run_experiment(_plain_experiment(), out_dir=tmp_path / "inline", workers=1, progress=False)
+    other = run_experiment(_plain_experiment(), out_dir=tmp_path / executor, executor=executor, workers=2,
+                           progress=False)
+    keys = ["scene", "scene_params", "technique", "params", "status", "reason", "relmse", "rmse", "psnr", "ref_noise"]
+    assert [{k: r.get(k) for k in keys} for r in other.rows] == [{k: r.get(k) for k in keys} for r in inline.rows]
+
+
+def test_a_grid_over_several_scenes_builds_each_scene_point_once(monkeypatch):
+    """Axes of different scenes multiply into a grid, but a scene point depends only on its own axes:
+    the expansion must apply each point's values once, not once per grid point (13^3 x 2^3 grid points
+    took minutes to expand, in every worker, before any row ran)."""
+    import shadelab.lab.experiment as E
+    calls = []
+    real = E._set_path
+    monkeypatch.setattr(E, "_set_path", lambda *a, **k: (calls.append(a[1]), real(*a, **k))[1])
+    values = [10, 20, 30, 40, 50, 60]
+    doc = _experiment(sweep={f"scenes.{n}.objects.0.material.exponent": values for n in ("a", "b")})
+    e = load_experiment(doc, out_dir="unused")
+    assert [sp.name for sp in e.scene_points[:3]] == ["a", "b", "c"] and len(e.scene_points) == 13
+    assert [sp.scene.objects[0].material.params["exponent"].item() for sp in e.scene_points[:2]] == [10, 10]
+    assert sorted(sp.scene.objects[0].material.params["exponent"].item() for sp in e.scene_points
+                  if sp.name == "b") == values
+    assert len(calls) == 12                                  # one assignment per swept scene point, not 6^2 x 2
