@@ -5,7 +5,11 @@ the key. It declares:
 
 - ``survey``: the section and reference in the survey, e.g. ``"§6.1 [7]"``;
 - ``capabilities``: a subset of :data:`FIGURE11` (the survey's Figure 11 columns);
-- ``Params``: a dataclass of its parameters with defaults (the knob names of TECHNIQUES.md among them);
+- ``Params``: a frozen dataclass of its parameters, each declared with :func:`param` (its default, its
+  :mod:`shadelab.schema` spec and what it means), the knob names of TECHNIQUES.md among them; every
+  value is checked against its spec when the technique is built, so a bad value is one
+  :class:`~shadelab.errors.ConfigError` naming the parameter, in the schema's words (a ``validate()``
+  method, where present, adds the rules that tie parameters together, raising the same error);
   ``knob``: the parameter its time/error curve sweeps (None if it has none);
 - ``reads``: the scene parts its precompute depends on (subset of ``geometry``, ``materials``,
   ``lights``); the precompute's cache key hashes exactly those parts, the parameters and the code, so a
@@ -16,25 +20,54 @@ the key. It declares:
   the background.
 
 Nothing outside a technique reaches into its state: the runner only passes it from precompute to shade.
+
+``register`` checks what it can at import: the key is the name of the file that defines the class,
+``needs`` are G-buffer channels, ``capabilities`` Figure 11 columns, ``reads`` scene parts.
+
+Techniques outside the repository (plugins) register the same way, from a module found in one of two
+ways: an entry point of the group ``shadelab.techniques`` in an installed distribution (loaded with the
+registry), or a ``plugins:`` list in an experiment file (module names, or ``.py`` files relative to
+that file; :func:`load_plugin`). Either way the runner's local and Ray workers load them too.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import importlib
+import importlib.machinery
+import importlib.metadata
+import importlib.util
 import pkgutil
+import sys
+from pathlib import Path
 from typing import Any, ClassVar
 
-__all__ = ["FIGURE11", "SCENE_PARTS", "Technique", "register", "technique", "get_class", "list_techniques",
-           "REGISTRY"]
+from shadelab.errors import ConfigError
+from shadelab.raster.gbuffer import CHANNELS
+from shadelab.schema import Ctx, Spec
+
+__all__ = ["FIGURE11", "SCENE_PARTS", "ENTRY_POINT_GROUP", "Technique", "register", "technique", "get_class",
+           "list_techniques", "load_plugin", "param", "REGISTRY"]
 
 #: The survey's Figure 11 columns, in its order.
 FIGURE11 = ("diffuse", "certain_isotropic", "certain_anisotropic", "isotropic", "anisotropic",
             "shift_variant", "bump_mapping", "self_shadowing", "interreflections", "dynamic_lighting",
             "dynamic_objects")
 SCENE_PARTS = ("geometry", "materials", "lights")
+#: The entry-point group through which an installed distribution adds techniques.
+ENTRY_POINT_GROUP = "shadelab.techniques"
 
 REGISTRY: dict[str, type["Technique"]] = {}
+
+
+def param(default: Any, spec: Spec | None = None, doc: str = "") -> Any:
+    """A technique parameter: ``field = param(16, Integer(ge=2, le=256), "K horizon directions")``.
+
+    ``spec`` (a :mod:`shadelab.schema` node) checks the value when the technique is built; ``doc`` is
+    what :func:`list_techniques` and the catalogue show.
+    """
+    return dataclasses.field(default=default, metadata={"schema": spec, "doc": doc})
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,13 +90,24 @@ class Technique:
     def __init__(self, **params: Any):
         fields = {f.name: f for f in dataclasses.fields(self.Params)}
         unknown = sorted(set(params) - set(fields))
+        where = f"technique {self.key!r}"
         if unknown:
             known = ", ".join(fields) or "(none)"
-            raise ValueError(f"technique {self.key!r}: unknown parameter(s) {', '.join(unknown)}; known: {known}")
+            raise ConfigError(unknown[0], f"unknown parameter(s) {', '.join(unknown)}; known: {known}", where)
         self.params = self.Params(**params)
+        for name, f in fields.items():
+            spec = f.metadata.get("schema")
+            if spec is not None:
+                try:
+                    spec.check(getattr(self.params, name), Ctx(name))
+                except ConfigError as exc:
+                    raise ConfigError(exc.field, exc.message, where) from None
         check = getattr(self.params, "validate", None)
         if check is not None:
-            check()
+            try:
+                check()
+            except ConfigError as exc:
+                raise ConfigError(exc.field, exc.message, where) from None
 
     # --------------------------------------------------------------------------- protocol
 
@@ -104,6 +148,12 @@ def register(key: str):
         bad = set(cls.reads) - set(SCENE_PARTS)
         if bad:
             raise ValueError(f"technique {key!r}: unknown scene parts in reads {sorted(bad)}")
+        bad = [n for n in cls.needs if n not in CHANNELS]
+        if bad:
+            raise ValueError(f"technique {key!r}: unknown G-buffer channels in needs {bad}; known: {', '.join(CHANNELS)}")
+        stem = _defining_file_stem(cls)
+        if stem is not None and stem != key:
+            raise ValueError(f"technique {key!r} is defined in {stem}.py: one technique per file, named by its key")
         if cls.knob is not None and cls.knob not in {f.name for f in dataclasses.fields(cls.Params)}:
             raise ValueError(f"technique {key!r}: knob {cls.knob!r} is not one of its parameters")
         cls.key = key
@@ -112,11 +162,18 @@ def register(key: str):
     return wrap
 
 
+def _defining_file_stem(cls) -> str | None:
+    module = sys.modules.get(cls.__module__)
+    file = getattr(module, "__file__", None)
+    return Path(file).stem if file else None
+
+
 _loaded = False
 
 
 def _load_all() -> None:
-    """Import every technique module of the package (each registers itself)."""
+    """Import every technique module of the package and every installed plugin's entry point (each
+    registers itself)."""
     global _loaded
     if _loaded:
         return
@@ -124,7 +181,47 @@ def _load_all() -> None:
     for info in pkgutil.iter_modules(techniques.__path__):
         if info.name not in ("registry", "common") and not info.name.startswith("_"):
             importlib.import_module(f"techniques.{info.name}")
+    for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+        try:
+            ep.load()
+        except Exception as exc:
+            raise ImportError(f"technique plugin {ep.name!r} ({ep.value}) of entry-point group "
+                              f"{ENTRY_POINT_GROUP!r} failed to load: {type(exc).__name__}: {exc}") from exc
     _loaded = True
+
+
+def load_plugin(spec: str, base_dir: str | Path | None = None) -> list[str]:
+    """Import a technique plugin and return the keys it registered (none if it was loaded before).
+
+    ``spec`` is a module name (``my_lab.techniques.my_key``, importable from ``sys.path``) or the path of
+    a ``.py`` file, relative to ``base_dir`` (an experiment file's folder); a file is imported as the
+    module ``shadelab_plugin_<hash of its path>.<stem>`` so that ``register`` finds its file name.
+    """
+    _load_all()
+    before = set(REGISTRY)
+    if spec.endswith(".py"):
+        path = Path(spec) if Path(spec).is_absolute() else Path(base_dir or Path.cwd()) / spec
+        path = path.resolve()
+        if not path.is_file():
+            raise FileNotFoundError(f"plugin file not found: {spec!r} (looked for {path})")
+        package = "shadelab_plugin_" + hashlib.sha256(str(path.parent).encode()).hexdigest()[:12]
+        name = f"{package}.{path.stem}"
+        if name not in sys.modules:
+            if package not in sys.modules:
+                pkg = importlib.util.module_from_spec(importlib.machinery.ModuleSpec(package, None, is_package=True))
+                pkg.__path__ = [str(path.parent)]
+                sys.modules[package] = pkg
+            mod_spec = importlib.util.spec_from_file_location(name, path)
+            module = importlib.util.module_from_spec(mod_spec)
+            sys.modules[name] = module
+            try:
+                mod_spec.loader.exec_module(module)
+            except BaseException:
+                sys.modules.pop(name, None)
+                raise
+    else:
+        importlib.import_module(spec)
+    return sorted(set(REGISTRY) - before)
 
 
 def get_class(key: str) -> type[Technique]:
@@ -140,7 +237,7 @@ def technique(key: str, **params: Any) -> Technique:
 
 
 def list_techniques() -> dict[str, dict]:
-    """``{key: {survey, description, capabilities, params (defaults), knob, reads, needs}}``."""
+    """``{key: {survey, description, capabilities, params (defaults), param_docs, knob, reads, needs}}``."""
     _load_all()
     out = {}
     for key in sorted(REGISTRY):
@@ -148,5 +245,6 @@ def list_techniques() -> dict[str, dict]:
         out[key] = {"survey": cls.survey, "description": cls.description,
                     "capabilities": [c for c in FIGURE11 if c in cls.capabilities],
                     "params": {f.name: f.default for f in dataclasses.fields(cls.Params)},
+                    "param_docs": {f.name: f.metadata.get("doc", "") for f in dataclasses.fields(cls.Params)},
                     "knob": cls.knob, "reads": sorted(cls.reads), "needs": list(cls.needs)}
     return out

@@ -11,6 +11,7 @@ sweep:                                    # grid over dotted paths into this fil
 zip:                                      # these lists are paired (equal lengths), one axis of the grid
   scenes.teapot_sky.cameras.0.fov_deg: [30, 45]
   scenes.teapot_sky.cameras.0.position: [[0, 1, 4], [0, 1, 3]]
+plugins: [my_techniques.py]               # out-of-tree techniques: module names or .py files (optional)
 techniques:                               # {sweep: [...]} sweeps that parameter; a plain list is a value
   - {type: phong_per_pixel}
   - {type: heidrich_seidel_ct, resolution: {sweep: [16, 64, 256]}}
@@ -57,6 +58,7 @@ EXPERIMENT_SCHEMA = Record({
     "scenes": (Free(), REQUIRED),
     "sweep": (Free(), OPTIONAL),
     "zip": (Free(), OPTIONAL),
+    "plugins": (ListOf(String()), OPTIONAL),
     "techniques": (ListOf(Free(), min_len=1), REQUIRED),
     "metrics": (ListOf(String()), OPTIONAL),
     "output": (Record({"dir": (String(), OPTIONAL), "images": (Boolean(), True)}), {"images": True}),
@@ -189,6 +191,21 @@ def _axes(spec: dict, ctx: Ctx) -> list[list[tuple[str, Any]]]:
     return [list(itertools.chain.from_iterable(p)) for p in itertools.product(*axes)] if axes else [[]]
 
 
+def _load_plugins(plugins, ctx: Ctx, base: Path) -> None:
+    """Import each plugin (a module name, or a ``.py`` file relative to the experiment file) so that its
+    techniques are registered; every worker that reloads the experiment loads them again."""
+    from techniques.registry import load_plugin
+
+    for i, name in enumerate(plugins):
+        try:
+            load_plugin(name, base)
+        except FileNotFoundError as exc:
+            raise ctx.key("plugins").key(i).fail(str(exc)) from None
+        except Exception as exc:
+            raise ctx.key("plugins").key(i).fail(f"plugin {name!r} failed to load: "
+                                                 f"{type(exc).__name__}: {exc}") from None
+
+
 def _technique_points(entries: list, ctx: Ctx, scene_names: list[str]) -> list[TechniquePoint]:
     """Technique entries expanded along their ``{sweep: [...]}`` parameters. An entry's optional
     ``scenes: [names]`` restricts it to those scenes of the experiment (a sweep file that runs each
@@ -234,6 +251,8 @@ def _technique_points(entries: list, ctx: Ctx, scene_names: list[str]) -> list[T
             params = dict(fixed, **dict(zip(names, combo)))
             try:
                 inst = cls(**params)
+            except ConfigError as exc:
+                raise (c.key(exc.field) if exc.field else c).fail(exc.message) from None
             except (ValueError, TypeError) as exc:
                 bad = next((n for n in params if n in str(exc)), None)
                 raise (c.key(bad) if bad else c).fail(str(exc)) from None
@@ -262,6 +281,7 @@ def load_experiment(source: str | Path | dict, out_dir: str | Path | None = None
     for i, m in enumerate(names):
         if m not in known:
             raise ctx.key("metrics").key(i).fail(f"unknown metric {m!r}; known: {', '.join(known)}")
+    _load_plugins(spec.get("plugins") or (), ctx, base)
     techniques = _technique_points(list(spec["techniques"]), ctx, [str(n) for n in scenes])
 
     scene_points: list[ScenePoint] = []

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 import torch
 
-from shadelab.cache import Cache
+from shadelab.cache import Cache, code_hash
 from shadelab.errors import ConfigError
 from shadelab.lab.experiment import Experiment, ScenePoint, TechniquePoint, load_experiment
 from shadelab.imageio import atomic_path
@@ -131,13 +131,14 @@ def _gbuffer(sp: ScenePoint, cache: Cache, channels: set[str]):
 
     inputs = {"geometry": sp.scene.part("geometry"), "materials": sp.scene.part("materials"),
               "cameras": sp.scene.part("cameras"), "size": [sp.width, sp.height]}
-    hit = cache.get("gbuffer", inputs)
+    code = code_hash("shadelab.raster.rasterize")
+    hit = cache.get("gbuffer", inputs, code)
     if hit is not None:
         gb = GBuffer.assemble(sp.scene, sp.width, sp.height, hit["gid"], torch.float32, SceneArrays.of(sp.scene))
     else:
         gb = rasterize(sp.scene, sp.width, sp.height)
         gid = torch.where(gb.mask, SceneArrays.of(sp.scene).face_offsets[gb.instance_id.clamp_min(0)] + gb.triangle_id, -1)
-        cache.put("gbuffer", inputs, {"gid": gid})
+        cache.put("gbuffer", inputs, {"gid": gid}, code)
     for name in sorted(channels):
         gb.channel(name)                 # derive what the techniques need, once, outside their timing
     return gb
@@ -145,14 +146,15 @@ def _gbuffer(sp: ScenePoint, cache: Cache, channels: set[str]):
 
 def _precompute(tp: TechniquePoint, scene, cache: Cache, lock: _TimingLock, threads: int):
     inputs = tp.instance.precompute_inputs(scene)
-    hit = cache.get("precompute", inputs)
+    code = code_hash(type(tp.instance).__module__)      # its own file and what it imports, no other technique
+    hit = cache.get("precompute", inputs, code)
     if hit is not None:
         return hit["state"], float(hit["seconds"]), True
     with lock.held(), _threads(threads):
         t0 = time.perf_counter()
         state = tp.instance.precompute(scene)
         seconds = time.perf_counter() - t0
-    cache.put("precompute", inputs, {"state": state, "seconds": seconds})
+    cache.put("precompute", inputs, {"state": state, "seconds": seconds}, code)
     return state, seconds, False
 
 
@@ -232,7 +234,9 @@ def _run_scene_point(exp: Experiment, sp: ScenePoint, resume: bool) -> dict:
             try:
                 with _PeakMemory() as mem:
                     state, pre_s, pre_cached = _precompute(tp, scene, cache, lock, int(exp.timing["threads"]))
-                    img, shade_s = _shade_timed(tp, gb, scene, state, lock, exp.timing)
+                    # the kernel sees only the channels it declared: reading another fails the row
+                    view = gb.restricted(type(tp.instance).needs)
+                    img, shade_s = _shade_timed(tp, view, scene, state, lock, exp.timing)
                 img = img.float()
                 if img.shape != ref.radiance.shape:
                     raise ValueError(f"shade returned {tuple(img.shape)}, expected {tuple(ref.radiance.shape)}")

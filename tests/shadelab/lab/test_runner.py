@@ -12,37 +12,53 @@ import torch
 from shadelab.errors import ConfigError
 from shadelab.lab.experiment import load_experiment
 from shadelab.lab.runner import COLUMNS, run_experiment
-from techniques.common import direct_delta
-from techniques.registry import REGISTRY, Technique, register
 
 RES = [24, 18]
 
 
+#: A technique defined outside the repository: a plugin file named in the experiment's ``plugins:``.
+PLUGIN = '''
+import dataclasses
+
+import torch
+
+from shadelab.schema import Number
+from techniques.common import direct_delta
+from techniques.registry import Technique, param, register
+
+
+@dataclasses.dataclass(frozen=True)
+class Params:
+    gain: float = param(1.0, Number(ge=0), "radiance multiplier")
+
+
+@register("test_unlit")
+class Unlit(Technique):
+    survey = "test"
+    Params = Params
+    knob = "gain"
+    reads = frozenset({"materials"})
+    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+
+    def precompute(self, scene):
+        return {"gain": torch.tensor(self.params.gain)}
+
+    def shade(self, gb, scene, state):
+        px = gb.pixels()
+        return px.scatter(direct_delta(gb, scene) * state["gain"])
+'''
+
+
+PLUGIN_PATH = ""
+
+
 @pytest.fixture(scope="module", autouse=True)
-def _test_technique():
-    """A second technique for the tests (registered in this process only, so runs stay inline)."""
-    if "test_unlit" not in REGISTRY:
-        import dataclasses
-
-        @dataclasses.dataclass(frozen=True)
-        class P:
-            gain: float = 1.0
-
-        @register("test_unlit")
-        class Unlit(Technique):
-            survey = "test"
-            Params = P
-            knob = "gain"
-            reads = frozenset({"materials"})
-            needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
-
-            def precompute(self, scene):
-                return {"gain": torch.tensor(self.params.gain)}
-
-            def shade(self, gb, scene, state):
-                px = gb.pixels()
-                return px.scatter(direct_delta(gb, scene) * state["gain"])
-    yield
+def _plugin_file(tmp_path_factory):
+    """The plugin lives in a folder of its own, outside the repository and off sys.path."""
+    global PLUGIN_PATH
+    path = tmp_path_factory.mktemp("plugins") / "test_unlit.py"
+    path.write_text(PLUGIN)
+    PLUGIN_PATH = str(path)
 
 
 def _scene(material, light_pos=(1.5, 3.0, 2.0)):
@@ -58,7 +74,7 @@ def _experiment(**over):
                       "c": _scene({"type": "lambert"})},
            "techniques": [{"type": "phong_per_pixel"}, {"type": "test_unlit", "gain": {"sweep": [1.0, 0.5]}}],
            "metrics": ["rmse", "relmse", "psnr"], "timing": {"repeats": 5, "warmup": 1, "threads": 1},
-           "output": {"images": False}}
+           "output": {"images": False}, "plugins": [PLUGIN_PATH]}
     doc.update(over)
     return doc
 
@@ -193,8 +209,9 @@ def test_experiment_file_errors_name_the_file(tmp_path):
 
 
 def _plain_experiment():
-    """Registered techniques only (worker processes and Ray tasks import the registry afresh)."""
-    return _experiment(techniques=[{"type": "phong_per_pixel"}])
+    """A technique of the repository and the out-of-tree plugin: worker processes and Ray tasks load
+    the registry afresh, and the plugin through the experiment's ``plugins:``."""
+    return _experiment(techniques=[{"type": "phong_per_pixel"}, {"type": "test_unlit", "gain": 0.5}])
 
 
 @pytest.mark.parametrize("executor", ["local", "ray"])

@@ -133,6 +133,38 @@ def test_channels_are_derived_only_when_asked():
     assert "position" not in gb.computed
 
 
+def test_every_channel_is_a_declared_documented_attribute():
+    from shadelab.raster.gbuffer import CHANNEL_SPECS, GBuffer, Pixels
+
+    assert list(CHANNEL_SPECS) == list(sl.CHANNELS)
+    for name, spec in CHANNEL_SPECS.items():
+        for owner, shape in ((GBuffer, "[B, H, W, "), (Pixels, "[N, ")):
+            doc = vars(owner)[name].__doc__          # a class attribute, visible to IDEs and help()
+            assert f"{shape}{spec.components}]" in doc and spec.frame in doc, (owner, name, doc)
+    gb = sl.rasterize(sl.load_scene(SCENES["knot_bumpy"]), 16, 12)
+    with pytest.raises(AttributeError):
+        gb.albedo
+    with pytest.raises(KeyError, match="unknown G-buffer channel 'albedo'"):
+        gb.channel("albedo")
+
+
+def test_a_restricted_g_buffer_refuses_undeclared_channels_and_shares_the_cache():
+    from shadelab.raster.gbuffer import UndeclaredChannelError
+
+    gb = sl.rasterize(sl.load_scene(SCENES["knot_bumpy"]), 16, 12)
+    view = gb.restricted(("shading_normal", "view"))
+    n = view.pixels().shading_normal
+    assert view.view.shape == gb.view.shape
+    with pytest.raises(UndeclaredChannelError, match="'uv' was read but not declared"):
+        view.pixels().uv
+    with pytest.raises(UndeclaredChannelError):
+        view.channel("position")
+    assert gb.pixels().shading_normal is n                 # derived once, for both
+    assert "normal" in gb.computed                         # what shading_normal derives from stays internal
+    with pytest.raises(KeyError, match="unknown G-buffer channel"):
+        gb.restricted(("albedo",))
+
+
 def test_pixels_scatter_round_trip_and_background():
     gb = sl.rasterize(sl.load_scene(SCENES["teapot_plane_ball"]), W, H)
     px = gb.pixels()
