@@ -81,14 +81,11 @@ class UndeclaredChannelError(KeyError):
 class _Channel:
     """A declared channel attribute: ``[B, H, W, C]`` on a GBuffer, ``[N, C]`` on its Pixels."""
 
-    def __init__(self, compact: bool):
-        self.compact = compact
-
     def __set_name__(self, owner, name: str) -> None:
         self.name = name
         s = CHANNEL_SPECS[name]
-        shape = "[N, {}]".format(s.components) if self.compact else "[B, H, W, {}]".format(s.components)
-        self.__doc__ = f"``{shape}`` {s.frame} frame, the G-buffer's dtype: {s.doc}."
+        self.__doc__ = (f"``[B, H, W, {s.components}]`` on a GBuffer, ``[N, {s.components}]`` on its Pixels; "
+                        f"{s.frame} frame, the G-buffer's dtype: {s.doc}.")
 
     def __get__(self, obj, owner=None):
         if obj is None:
@@ -96,8 +93,22 @@ class _Channel:
         return obj[self.name]
 
 
+class _Channels:
+    """The derived channels as attributes (one declaration for GBuffer and Pixels, so IDEs see them)."""
+
+    position = _Channel()
+    geometric_normal = _Channel()
+    normal = _Channel()
+    shading_normal = _Channel()
+    tangent = _Channel()
+    bitangent = _Channel()
+    uv = _Channel()
+    view = _Channel()
+    depth = _Channel()
+
+
 @dataclass(frozen=True, eq=False)
-class Pixels:
+class Pixels(_Channels):
     """The foreground of a G-buffer compacted to ``N`` pixels (all cameras together).
 
     ``index`` ``[N]`` flat indices into ``[B * H * W]``; ``batch`` ``[N]`` the camera of each pixel;
@@ -109,16 +120,6 @@ class Pixels:
     batch: torch.Tensor
     instance: torch.Tensor
     triangle: torch.Tensor
-
-    position = _Channel(compact=True)
-    geometric_normal = _Channel(compact=True)
-    normal = _Channel(compact=True)
-    shading_normal = _Channel(compact=True)
-    tangent = _Channel(compact=True)
-    bitangent = _Channel(compact=True)
-    uv = _Channel(compact=True)
-    view = _Channel(compact=True)
-    depth = _Channel(compact=True)
 
     @property
     def count(self) -> int:
@@ -150,7 +151,7 @@ class Pixels:
 
 
 @dataclass(frozen=True, eq=False)
-class GBuffer:
+class GBuffer(_Channels):
     """A batched G-buffer (PyTorch3D's ``Fragments`` is the model). See the module docstring.
 
     Stored: ``mask`` ``[B, H, W]`` bool; ``instance_id``, ``triangle_id`` ``[B, H, W]`` int64 (-1 on the
@@ -172,16 +173,6 @@ class GBuffer:
     _ray_t: torch.Tensor = field(default=None, repr=False)       # [N] float64 hit distances
     _cache: dict = field(default_factory=dict, repr=False)
     _allowed: frozenset | None = field(default=None, repr=False)  # restricted(): the declared channels
-
-    position = _Channel(compact=False)
-    geometric_normal = _Channel(compact=False)
-    normal = _Channel(compact=False)
-    shading_normal = _Channel(compact=False)
-    tangent = _Channel(compact=False)
-    bitangent = _Channel(compact=False)
-    uv = _Channel(compact=False)
-    view = _Channel(compact=False)
-    depth = _Channel(compact=False)
 
     @classmethod
     def assemble(cls, scene: Scene, width: int, height: int, gid: torch.Tensor, dtype: torch.dtype = torch.float32,

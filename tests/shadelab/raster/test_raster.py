@@ -138,9 +138,10 @@ def test_every_channel_is_a_declared_documented_attribute():
 
     assert list(CHANNEL_SPECS) == list(sl.CHANNELS)
     for name, spec in CHANNEL_SPECS.items():
-        for owner, shape in ((GBuffer, "[B, H, W, "), (Pixels, "[N, ")):
-            doc = vars(owner)[name].__doc__          # a class attribute, visible to IDEs and help()
-            assert f"{shape}{spec.components}]" in doc and spec.frame in doc, (owner, name, doc)
+        for owner in (GBuffer, Pixels):
+            doc = getattr(owner, name).__doc__          # a class attribute, visible to IDEs and help()
+            assert f"[B, H, W, {spec.components}]" in doc and f"[N, {spec.components}]" in doc, (owner, name)
+            assert spec.frame in doc and spec.doc in doc
     gb = sl.rasterize(sl.load_scene(SCENES["knot_bumpy"]), 16, 12)
     with pytest.raises(AttributeError):
         gb.albedo
