@@ -26,7 +26,7 @@ import argparse
 
 import shadelab as sl
 from techniques import _envfit as EF
-from techniques.common import pixel_frame
+from techniques.common import environment_of, pixel_frame
 from techniques.registry import technique
 
 
@@ -68,7 +68,7 @@ def main() -> None:
         px = gb.pixels()
         fr = pixel_frame(px)
         mat = scene.objects[0].material
-        split = EF.banks_eq32_split(EF.environment_of(scene), fr.t, px.view, fr.n, args.exponent,
+        split = EF.banks_eq32_split(environment_of(scene), fr.t, px.view, fr.n, args.exponent,
                                     mat.params["kd"], mat.params["ks"])
         leak, front, truth = split["behind"], split["front"], split["front_cos"]
         share = float(leak.sum() / (leak + front).sum())

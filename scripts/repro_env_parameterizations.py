@@ -29,7 +29,7 @@ import torch  # noqa: E402
 
 import shadelab as sl  # noqa: E402
 from shadelab.reference.renderer import render_reference  # noqa: E402
-from techniques import _prefilter as P  # noqa: E402
+from techniques import _envspec as P  # noqa: E402
 from techniques.registry import technique  # noqa: E402
 
 SCENES = ["env_mirror_sphere_sky", "env_mirror_teapot_sky", "env_mirror_sphere_studio", "env_mirror_teapot_studio"]

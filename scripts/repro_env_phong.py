@@ -8,8 +8,8 @@ A. mcallister_lafortune_env: the error of moving (n.l) out of the integral as (n
    rho = 1, k_d = 0 (o(v) = r_v), on a sphere: the ratio at normal view against the closed form
    (N+2)/(N+1), the image relMSE and bias against the model and against the reference, against N.
 B. env_phong: prefiltering time against the material's exponent N (10 .. 500) on the default
-   512 x 256 sun-and-sky map, each sum restricted to the lobe's support cone (techniques._prefilter,
-   with techniques._envlobe's source cap and bin size), for a 32^2 dual paraboloid and 32^2 cube;
+   512 x 256 sun-and-sky map, each sum restricted to the lobe's support cone (techniques._envspec,
+   with techniques._envphong's source cap and bin size), for a 32^2 dual paraboloid and 32^2 cube;
    and the lobe's share above the horizon A(theta_v) for N = 10 (the analytic case's error).
 
 Run (SHADELAB_CACHE outside the repository):
@@ -31,8 +31,8 @@ from metrics import compare
 from shadelab.brdf.albedo import directional_albedo
 from shadelab.lighting.envmap import EnvMap
 from shadelab.reference.renderer import render_reference
-from techniques import _envlobe as EL
-from techniques import _prefilter as PF
+from techniques import _envphong as EL
+from techniques import _envspec as PF
 from techniques.common import pixel_frame
 from techniques.registry import technique
 

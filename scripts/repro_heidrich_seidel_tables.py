@@ -2,7 +2,7 @@
 
 The error (relMSE = mean((x - y)^2/(y^2 + 0.01)) over the foreground, y the exact Cook-Torrance of
 shadelab.brdf evaluated per pixel) of the two-table technique as a function of the table resolution
-(8 .. 512 texels per axis) and precision (8bit, fp16, float32), for roughness 0.05, 0.2, 0.5, with D
+(8 .. 512 texels per axis) and precision (8bit, fp16, fp32), for roughness 0.05, 0.2, 0.5, with D
 indexed by sqrt(1 - n.h) (the default), by theta_h, and by the naive n.h: the survey's point that a
 sharp lobe needs a parameterisation that resolves it.
 
@@ -23,7 +23,7 @@ from techniques.common import direct_delta
 from techniques.registry import technique
 
 RES = (8, 16, 32, 64, 128, 256, 512)
-PRECISIONS = ("8bit", "fp16", "float32")
+PRECISIONS = ("8bit", "fp16", "fp32")
 D_PARAMS = ("sqrt", "theta", "cos")
 ROUGHNESS = (0.05, 0.2, 0.5)
 

@@ -14,6 +14,7 @@ a general library to all three.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -21,8 +22,8 @@ from typing import Any, Callable, Mapping, Sequence
 from shadelab.errors import ConfigError
 
 __all__ = [
-    "Ctx", "Spec", "Number", "Integer", "Vector", "Color", "String", "Boolean", "FilePath",
-    "ListOf", "Record", "Tagged", "AnyOf", "Free", "REQUIRED", "OPTIONAL",
+    "Ctx", "Spec", "Number", "Integer", "Vector", "Color", "String", "OneOf", "Boolean", "FilePath",
+    "ListOf", "Record", "Tagged", "AnyOf", "Nullable", "Free", "REQUIRED", "OPTIONAL",
 ]
 
 REQUIRED = object()  # marker: the field has no default
@@ -165,6 +166,38 @@ class String(Spec):
         return value
 
 
+def _same_choice(value: Any, choice: Any) -> bool:
+    """``value == choice`` within one kind: numbers (a bool only as a bool), strings, None."""
+    if isinstance(value, bool) or isinstance(choice, bool):
+        return isinstance(value, bool) and isinstance(choice, bool) and value == choice
+    if isinstance(value, numbers.Real) and isinstance(choice, numbers.Real):
+        return value == choice
+    if isinstance(value, str) and isinstance(choice, str):
+        return value == choice
+    return value is None and choice is None
+
+
+@dataclass(frozen=True)
+class OneOf(Spec):
+    """One of the listed ``choices`` (numbers, strings or None; ``42.0`` matches ``42``, a boolean only
+    a boolean); returned as the choice. For a string that is one of several, :class:`String` says the
+    same with ``choices``."""
+
+    choices: Sequence[Any]
+
+    def describe(self) -> str:
+        return "one of " + self._listed()
+
+    def _listed(self) -> str:
+        return ", ".join("null" if c is None else str(c) for c in self.choices)
+
+    def check(self, value: Any, ctx: Ctx) -> Any:
+        for c in self.choices:
+            if _same_choice(value, c):
+                return c
+        raise ctx.fail(f"unknown value {_show(value)}; expected one of: {self._listed()}")
+
+
 @dataclass(frozen=True)
 class Boolean(Spec):
     def check(self, value: Any, ctx: Ctx) -> bool:
@@ -271,6 +304,19 @@ class AnyOf(Spec):
 
     def check(self, value: Any, ctx: Ctx) -> Any:
         return self.options[self.pick(value)].check(value, ctx)
+
+
+@dataclass(frozen=True)
+class Nullable(Spec):
+    """None (YAML ``null``), or a value ``item`` accepts."""
+
+    item: Spec
+
+    def describe(self) -> str:
+        return f"null or {self.item.describe()}"
+
+    def check(self, value: Any, ctx: Ctx) -> Any:
+        return None if value is None else self.item.check(value, ctx)
 
 
 @dataclass(frozen=True)

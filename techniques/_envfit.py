@@ -1,23 +1,25 @@
 """Private helpers of group "envfit" (kautz_mccool_iso, banks_env): lobe fits and tabulated kernels.
 
-Prefiltering itself is :mod:`techniques._prefilter`'s (group "envspec"): its solid-angle-correct
+Prefiltering itself is :mod:`techniques._envspec`'s (group "envspec"): its solid-angle-correct
 downsampled source, its support restriction and its four parameterisations are used as they are. What
 is added here:
 
 * :class:`TabKernel`-style kernels (:func:`table_kernel`): a radially symmetric lobe p(cos) given as a
   table on the angle nodes :func:`alpha_nodes` (``alpha_i = pi (i / (S - 1))^2``, dense near the lobe
   axis so that lobes as sharp as Blinn-Phong N = 10^3 are resolved), read with linear interpolation
-  in alpha, wrapped as a :class:`techniques._prefilter.Kernel` with its HWHM width, its support cone
+  in alpha, wrapped as a :class:`techniques._envspec.Kernel` with its HWHM width, its support cone
   (where the tail beyond holds < ``tol`` of its power) and its integral by quadrature;
 * :func:`prefilter_channels`: a map prefiltered with one kernel per colour channel (the prefilter of
-  _prefilter sums one scalar kernel over RGB; a coloured lobe, Cook-Torrance with a coloured f0, needs
+  _envspec sums one scalar kernel over RGB; a coloured lobe, Cook-Torrance with a coloured f0, needs
   one sum per channel; equal channels are summed once);
 * :func:`radial_fit` and :func:`separable_fit`: the numerical fit of Kautz and McCool [35] of a
   radially symmetric lobe about the mirrored view to an isotropic BRDF (module docstring of
   :mod:`techniques.kautz_mccool_iso`);
-* :func:`environment_of` / :func:`env_only_reason`: the scene's one environment light.
 
-Frames: local BRDF frame z = n, x = t (shadelab.brdf's); maps are world-frame (_prefilter's).
+The scene's environment light and the supports() rule are :mod:`techniques.common`'s
+(``environment_of``, ``environment_reason(scene, alone=True)``).
+
+Frames: local BRDF frame z = n, x = t (shadelab.brdf's); maps are world-frame (_envspec's).
 """
 
 from __future__ import annotations
@@ -26,36 +28,13 @@ import math
 
 import torch
 
-from shadelab.lighting.lights import EnvironmentLight, scene_lights
-
-from . import _prefilter as PF
+from . import _envspec as PF
 
 F64 = torch.float64
 
 __all__ = ["alpha_nodes", "interp_alpha", "table_kernel", "prefilter_channels", "radial_fit",
-           "separable_fit", "environment_of", "env_only_reason", "lerp_nodes", "interp_cos", "node_coordinate",
+           "separable_fit", "lerp_nodes", "interp_cos", "node_coordinate",
            "source_for"]
-
-
-# --------------------------------------------------------------------------------- the scene
-
-def environment_of(scene):
-    """The scene's environment map (an :class:`shadelab.lighting.envmap.EnvMap`, world-frame lookups)."""
-    envs = [lt for lt in scene_lights(scene) if isinstance(lt, EnvironmentLight)]
-    return envs[0].envmap
-
-
-def env_only_reason(scene) -> str | None:
-    """None if the scene is lit by exactly one environment light and nothing else, else why not."""
-    lights = scene_lights(scene)
-    envs = [lt for lt in lights if isinstance(lt, EnvironmentLight)]
-    if not envs:
-        return "needs an environment light"
-    if len(envs) > 1:
-        return f"one environment light only; the scene has {len(envs)}"
-    if len(lights) > len(envs):
-        return "environment light only; the scene also has point or directional lights"
-    return None
 
 
 # ---------------------------------------------------------------------------- kernel tables
@@ -99,7 +78,7 @@ def _alpha_quadrature(count: int) -> torch.Tensor:
 
 
 def table_kernel(table: torch.Tensor, name: str = "table", tol: float = 1e-4, signed: bool = False) -> PF.Kernel:
-    """A :class:`_prefilter.Kernel` from a lobe tabulated on :func:`alpha_nodes` (``[S]``; clamped
+    """A :class:`_envspec.Kernel` from a lobe tabulated on :func:`alpha_nodes` (``[S]``; clamped
     at >= 0 unless ``signed``: the second and later lobes of a rank-K fit change sign).
 
     ``width``: the angle (radians) at which the lobe falls to half its maximum (beyond its peak);
@@ -135,7 +114,7 @@ def table_kernel(table: torch.Tensor, name: str = "table", tol: float = 1e-4, si
 
 
 def source_for(env, width: float, sources: dict, max_source: int = 256):
-    """_prefilter's source for a kernel of angular ``width``, shared through ``sources`` (one per
+    """_envspec's source for a kernel of angular ``width``, shared through ``sources`` (one per
     cube resolution), so that the slices and channels of one precompute reuse it."""
     rs = int(math.ceil((math.pi / 2) / max(width / 4.0, 1e-9)))
     rs = max(8, min(int(max_source), rs))
@@ -150,10 +129,10 @@ def prefilter_channels(env, param: str, resolution: int, kernels: list, sources:
 
     Args:
         env: the EnvMap.
-        param, resolution: the output parameterisation (see :mod:`techniques._prefilter`).
-        kernels: three :class:`_prefilter.Kernel` (or one, shared by the channels); the same object
+        param, resolution: the output parameterisation (see :mod:`techniques._envspec`).
+        kernels: three :class:`_envspec.Kernel` (or one, shared by the channels); the same object
             in several channels is summed once.
-        sources: a dict that caches _prefilter sources across calls (see :func:`source_for`).
+        sources: a dict that caches _envspec sources across calls (see :func:`source_for`).
         width_floor: the source resolution is chosen for ``max(kernel.width, width_floor)`` (a lobe
             sharper than the output map's texels gains nothing from a finer source; pass the output
             texel angle).

@@ -1,7 +1,8 @@
-"""Private helpers of group "envview" (``cabral_rsibr``, ``latta_kolb``): the 4D environment map of
-the survey's Eq. 29, sampled at sparse view directions, and the lookups both techniques need.
+"""Private helpers of the "envview" family (configs/sweeps/envmap_envview.yaml: ``cabral_rsibr``,
+``latta_kolb``): the 4D environment map of the survey's Eq. 29, sampled at sparse view directions, and
+the lookups both techniques need.
 
-Why not ``techniques/_prefilter.py``: that module (group "envspec") prefilters radially symmetric
+Why not ``techniques/_envspec.py``: that module (group "envspec") prefilters radially symmetric
 kernels into the four parameterisations. Eq. 29 is not a radially symmetric kernel: the integrand is the
 scene's own BRDF at a fixed (view, normal) configuration, f_r(l, v; n) (n.l)+, so the prefilter here
 is a different sum. Its cost trick (isotropy, the ``t*`` of Eq. 29):
@@ -36,9 +37,11 @@ import math
 import torch
 
 from shadelab import brdf as brdf_module
-from shadelab.lighting.envmap import cube_coords
-from shadelab.lighting.lights import EnvironmentLight, scene_lights
+from shadelab.brdf import texture
 from shadelab.geometry.frames import tangent_frame
+from shadelab.lighting.envmap import cube_coords
+
+from .common import environment_reason
 
 F64 = torch.float64
 RHO_MAX = 0.9995          # sphere-map radius clip: n . v >= 0.0316 at the rim texels
@@ -160,7 +163,7 @@ def sphere_map_normals(resolution: int) -> torch.Tensor:
 
 
 def sphere_map_bilinear(images: torch.Tensor, index: torch.Tensor, xy: torch.Tensor) -> torch.Tensor:
-    """Bilinear lookup (clamped to the edge texels) in ``images[index]``.
+    """Bilinear lookup (clamped to the edge texels; :func:`shadelab.brdf.texture.sample_2d`) in ``images[index]``.
 
     Args:
         images: ``[K, M, M, C]``; index: ``[N]`` long; xy: ``[N, 2]`` sphere-map coordinates (the
@@ -169,18 +172,11 @@ def sphere_map_bilinear(images: torch.Tensor, index: torch.Tensor, xy: torch.Ten
     Returns:
         ``[N, C]`` in the images' dtype.
     """
-    k, r = images.shape[0], images.shape[1]
+    r = images.shape[1]
     xy = xy.to(images.dtype)
-    col = ((xy[:, 0] + 1) * 0.5 * r - 0.5).clamp(0.0, r - 1.0)
-    row = ((1 - xy[:, 1]) * 0.5 * r - 0.5).clamp(0.0, r - 1.0)
-    c0 = torch.floor(col).long().clamp(max=r - 1)
-    r0 = torch.floor(row).long().clamp(max=r - 1)
-    c1, r1 = (c0 + 1).clamp(max=r - 1), (r0 + 1).clamp(max=r - 1)
-    wc, wr = (col - c0).unsqueeze(-1), (row - r0).unsqueeze(-1)
-    flat = images.reshape(k * r * r, -1)
-    base = index * (r * r)
-    g = lambda rr, cc: flat[base + rr * r + cc]                      # noqa: E731
-    return (1 - wr) * ((1 - wc) * g(r0, c0) + wc * g(r0, c1)) + wr * ((1 - wc) * g(r1, c0) + wc * g(r1, c1))
+    col = texture.texel_coordinate(xy[:, 0], r, -1.0, 1.0)
+    row = texture.texel_coordinate(-xy[:, 1], r, -1.0, 1.0)                  # row 0 at the top (y = +1)
+    return texture.sample_2d(images, col, row, layer=index)
 
 
 def reflection_xy(r_local: torch.Tensor) -> torch.Tensor:
@@ -192,12 +188,6 @@ def reflection_xy(r_local: torch.Tensor) -> torch.Tensor:
 
 
 # ------------------------------------------------------------------------------ environment
-
-def scene_envmap(scene):
-    """The scene's one environment light's EnvMap (None if it has none)."""
-    envs = [light.envmap for light in scene_lights(scene) if isinstance(light, EnvironmentLight)]
-    return envs[0] if envs else None
-
 
 def grid_directions(width: int, height: int) -> torch.Tensor:
     """``[height * width, 3]`` float64 local cell-centre directions of a lat-long grid about +z
@@ -300,14 +290,9 @@ def tabulate(material, env, views: torch.Tensor, resolution: int, grid: tuple[in
 
 def envview_support(scene) -> str | None:
     """The reason the envview techniques cannot serve ``scene``, or None."""
-    lights = scene_lights(scene)
-    envs = [x for x in lights if isinstance(x, EnvironmentLight)]
-    if not envs:
-        return "needs an environment light"
-    if len(envs) > 1:
-        return "serves one environment light; the scene has several"
-    if len(lights) > len(envs):
-        return "environment light only; the scene has point or directional lights"
+    reason = environment_reason(scene, alone=True)
+    if reason:
+        return reason
     for i, obj in enumerate(scene.objects):
         mat = obj.material
         model = material_brdf(mat)
@@ -326,20 +311,13 @@ def envview_support(scene) -> str | None:
 
 def cube_bilinear_taps(dirs: torch.Tensor, resolution: int) -> tuple[torch.Tensor, torch.Tensor]:
     """The four texels and weights of :func:`shadelab.lighting.envmap.cube_lookup` (bilinear within a face,
-    clamped to its edge texels) for world directions ``[N, 3]``.
+    clamped to its edge texels; :func:`shadelab.brdf.texture.bilinear_taps`) for world directions ``[N, 3]``.
 
     Returns:
         ``(flat texel index [N, 4] into [6 * R * R], weights [N, 4] float64)``.
     """
     r = resolution
     face, st = cube_coords(dirs)
-    x = (st[..., 0] * r - 0.5).clamp(0.0, r - 1.0)
-    y = (st[..., 1] * r - 0.5).clamp(0.0, r - 1.0)
-    x0 = torch.floor(x).long().clamp(max=r - 1)
-    y0 = torch.floor(y).long().clamp(max=r - 1)
-    x1, y1 = (x0 + 1).clamp(max=r - 1), (y0 + 1).clamp(max=r - 1)
-    wx, wy = x - x0, y - y0
-    base = face * (r * r)
-    idx = torch.stack([base + y0 * r + x0, base + y0 * r + x1, base + y1 * r + x0, base + y1 * r + x1], -1)
-    w = torch.stack([(1 - wy) * (1 - wx), (1 - wy) * wx, wy * (1 - wx), wy * wx], -1)
-    return idx, w
+    x, y = texture.texel_coordinate(st[..., 0], r), texture.texel_coordinate(st[..., 1], r)
+    idx, w = texture.bilinear_taps(x, y, r, r)
+    return idx + (face * (r * r))[..., None], w

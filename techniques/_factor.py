@@ -3,41 +3,45 @@
 maps, solid-angle weights, bilinear lookup clamped to edge, the tabulated scene BRDF, and the shading
 loop over point and directional lights.
 
-Parabolic map (Heidrich & Seidel 1998, the map [36] and [51] store their factors in): a unit direction
-``d`` of the local frame (z = the shading normal) with d_z >= 0 maps to ``(s, t) = (d_x, d_y)/(1 + d_z)``
-in the unit disc of ``[-1, 1]^2``; the inverse is ``d = (2s, 2t, 1 - s^2 - t^2)/(1 + s^2 + t^2)``, whose
-continuation outside the disc covers the lower hemisphere (d_z < 0), so every texel of the square has a
-direction. The solid angle of a texel is ``4/(1 + s^2 + t^2)^2 (2/R)^2`` (the map's Jacobian), and the
-texels whose centres lie in the disc cover the upper hemisphere (their sum is 2 pi to O(1/R)).
+Parabolic map (Heidrich & Seidel 1998, the map [36] and [51] store their factors in; the one
+implementation is :func:`shadelab.lighting.parameterizations.paraboloid_project` / ``paraboloid_unproject``,
+the front image of a dual paraboloid): a unit direction ``d`` of the local frame (z = the shading normal)
+with d_z >= 0 maps to ``(s, t) = (d_x, d_y)/(1 + d_z)`` in the unit disc of ``[-1, 1]^2``; the inverse is
+``d = (2s, 2t, 1 - s^2 - t^2)/(1 + s^2 + t^2)``. Two things differ from the environment maps' dual
+paraboloid, on purpose: outside the disc the inverse's continuation (the lower hemisphere, d_z < 0)
+gives every texel of the square a direction (the tables extend the BRDF smoothly past the horizon,
+see :func:`upper`, where an environment map holds its rim), and directions at or below the horizon are
+looked up on the rim. The solid angle of a texel is ``4/(1 + s^2 + t^2)^2 (2/R)^2`` (the map's
+Jacobian), and the texels whose centres lie in the disc cover the upper hemisphere (their sum is 2 pi
+to O(1/R)).
 
-Texture layout: ``[R, R, C]`` channel-last, row index along t (the local y axis), column index along s
-(the local x axis); texel (i, j) has its centre at ``s = -1 + (2j + 1)/R``, ``t = -1 + (2i + 1)/R``.
-Lookups are bilinear between the four nearest texel centres with clamp-to-edge addressing
-(``GL_LINEAR`` with ``GL_CLAMP_TO_EDGE``, what the hardware of [36, 51] did).
-"""
+Texture layout: ``[R, R, C]`` channel-last, row index along t (the local y axis: row 0 at t = -1,
+unlike an image's row 0 at the top), column index along s (the local x axis); texel (i, j) has its
+centre at ``s = -1 + (2j + 1)/R``, ``t = -1 + (2i + 1)/R``. Lookups are bilinear between the four
+nearest texel centres with clamp-to-edge addressing (:func:`shadelab.brdf.texture.sample_2d`:
+``GL_LINEAR`` with ``GL_CLAMP_TO_EDGE``, what the hardware of [36, 51] did)."""
 
 from __future__ import annotations
 
-import json
 
 import torch
 
 from shadelab import brdf as brdf_module
-from shadelab.lighting.lights import incident
+from shadelab.brdf import texture
+from shadelab.lighting.parameterizations import paraboloid_project, paraboloid_unproject
 
-from .common import delta_light_reason, delta_lights, pixel_frame
-from shadelab.brdf.shading import lit_side
+from .common import delta_light_reason, shade_delta
 
 __all__ = ["texel_centres", "texel_directions", "texel_solid_angle", "to_parabolic", "from_parabolic",
-           "bilinear_stencil", "lookup", "upper", "clamp_difference", "material_models", "homogeneous_reason",
-           "material_key", "eval_f", "half_difference", "from_half_difference", "shade_lights"]
+           "bilinear_stencil", "lookup", "upper", "clamp_difference", "homogeneous_reason", "eval_f",
+           "half_difference", "from_half_difference", "shade_lights"]
 
 
 # ------------------------------------------------------------------------------- parameterisation
 
 def texel_centres(res: int, dtype=torch.float64) -> torch.Tensor:
     """Parabolic coordinates ``(s, t)`` of every texel centre, ``[R*R, 2]`` in row-major (t, s) order."""
-    c = -1.0 + (2.0 * torch.arange(res, dtype=dtype) + 1.0) / res
+    c = texture.texel_centres(res, -1.0, 1.0, dtype)
     t, s = torch.meshgrid(c, c, indexing="ij")
     return torch.stack([s.reshape(-1), t.reshape(-1)], dim=-1)
 
@@ -45,20 +49,16 @@ def texel_centres(res: int, dtype=torch.float64) -> torch.Tensor:
 def from_parabolic(st: torch.Tensor) -> torch.Tensor:
     """Unit directions ``[M, 3]`` (local frame) of parabolic coordinates ``[M, 2]``; outside the unit disc
     the continuation gives the lower hemisphere."""
-    s, t = st[:, 0], st[:, 1]
-    r2 = s * s + t * t
-    return torch.stack([2.0 * s, 2.0 * t, 1.0 - r2], dim=-1) / (1.0 + r2)[:, None]
+    return paraboloid_unproject(st[:, 0], st[:, 1])
 
 
 def to_parabolic(d: torch.Tensor) -> torch.Tensor:
     """Parabolic coordinates ``[M, 2]`` of unit directions ``[M, 3]`` (local frame, d_z >= 0 expected;
     lower directions are clamped to the horizon first, which clamp-to-edge would do anyway)."""
-    z = d[:, 2].clamp_min(0.0)
     xy = d[:, :2]
     # directions at or below the horizon: project onto the rim (s^2 + t^2 = 1)
     nxy = xy.norm(dim=-1).clamp_min(torch.finfo(d.dtype).tiny)
-    scale = torch.where(d[:, 2] > 0, 1.0 / (1.0 + z), 1.0 / nxy)
-    return xy * scale[:, None]
+    return torch.where((d[:, 2] > 0)[:, None], paraboloid_project(d), xy * (1.0 / nxy)[:, None])
 
 
 def texel_directions(res: int, dtype=torch.float64) -> torch.Tensor:
@@ -83,29 +83,22 @@ def upper(d: torch.Tensor) -> torch.Tensor:
     return out / out.norm(dim=-1, keepdim=True)
 
 
+def _texel_xy(st: torch.Tensor, res: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Continuous texel indices (column along s, row along t) of parabolic coordinates ``st`` ``[M, 2]``."""
+    return texture.texel_coordinate(st[:, 0], res, -1.0, 1.0), texture.texel_coordinate(st[:, 1], res, -1.0, 1.0)
+
+
 def bilinear_stencil(st: torch.Tensor, res: int) -> tuple[torch.Tensor, torch.Tensor]:
     """Bilinear filtering with clamp-to-edge: the four texel indices ``[M, 4]`` (flat, row-major) and
-    weights ``[M, 4]`` (summing to 1) of parabolic coordinates ``st`` ``[M, 2]``."""
-    u = ((st + 1.0) * 0.5 * res - 0.5).clamp(0.0, res - 1.0)       # continuous texel index (s, t)
-    i0 = u.floor().clamp(0, res - 1)
-    f = u - i0
-    i0 = i0.long()
-    i1 = (i0 + 1).clamp(max=res - 1)
-    j0, k0 = i0[:, 0], i0[:, 1]                                      # column (s), row (t)
-    j1, k1 = i1[:, 0], i1[:, 1]
-    fs, ft = f[:, 0], f[:, 1]
-    idx = torch.stack([k0 * res + j0, k0 * res + j1, k1 * res + j0, k1 * res + j1], dim=-1)
-    w = torch.stack([(1 - fs) * (1 - ft), fs * (1 - ft), (1 - fs) * ft, fs * ft], dim=-1)
-    return idx, w
+    weights ``[M, 4]`` (summing to 1) of parabolic coordinates ``st`` ``[M, 2]``
+    (:func:`shadelab.brdf.texture.bilinear_taps`)."""
+    return texture.bilinear_taps(*_texel_xy(st, res), res, res)
 
 
 def lookup(table: torch.Tensor, d: torch.Tensor) -> torch.Tensor:
     """Bilinear, clamp-to-edge lookup of a parabolic map ``table`` ``[R, R, C]`` at local unit directions
     ``d`` ``[M, 3]`` -> ``[M, C]`` (in ``d``'s dtype)."""
-    res = table.shape[0]
-    idx, w = bilinear_stencil(to_parabolic(d), res)
-    flat = table.reshape(res * res, -1).to(d.dtype)
-    return (flat[idx] * w[..., None]).sum(1)
+    return texture.sample_2d(table, *_texel_xy(to_parabolic(d), table.shape[0]))
 
 
 # ------------------------------------------------------------------------------- half/difference
@@ -161,11 +154,6 @@ def from_half_difference(h: torch.Tensor, d: torch.Tensor) -> tuple[torch.Tensor
 
 # ------------------------------------------------------------------------------- materials
 
-def material_key(mat) -> str:
-    """Canonical JSON of a material's spec (identical materials share one factorisation)."""
-    return json.dumps(mat.spec, sort_keys=True, default=str)
-
-
 def homogeneous_reason(scene) -> str | None:
     """Why a factorisation cannot serve ``scene``'s materials (None if it can): textured parameters
     (inhomogeneous) and the delta ``mirror`` cannot be tabulated as a 4D function of directions."""
@@ -181,17 +169,6 @@ def homogeneous_reason(scene) -> str | None:
 
 def lights_reason(scene) -> str | None:
     return delta_light_reason(scene)
-
-
-def material_models(scene) -> list[tuple[str, object]]:
-    """``[(material key, Material)]`` of the distinct materials of the scene, in object order."""
-    out, seen = [], set()
-    for obj in scene.objects:
-        key = material_key(obj.material)
-        if key not in seen:
-            seen.add(key)
-            out.append((key, obj.material))
-    return out
 
 
 def eval_f(mat, wi: torch.Tensor, wo: torch.Tensor, chunk: int = 1 << 18) -> torch.Tensor:
@@ -211,25 +188,22 @@ def eval_f(mat, wi: torch.Tensor, wo: torch.Tensor, chunk: int = 1 << 18) -> tor
 def shade_lights(gb, scene, state: dict, brdf_of) -> torch.Tensor:
     """Radiance ``[B, H, W, 3]`` in the G-buffer's dtype: for each object group of the foreground,
     sum over the point and directional lights of ``brdf_of(index, wi_l, wo_l) * E * (n . l)`` under the
-    hemisphere rule (:mod:`shadelab.brdf.shading`); ``brdf_of(i, wi_l [n, 3], wo_l [n, 3]) -> [n, 3]`` is the
-    technique's approximation of f_r of the material with state index ``i`` (local frame)."""
+    hemisphere rule (the one loop, :func:`techniques.common.shade_delta`); ``brdf_of(i, wi_l [n, 3],
+    wo_l [n, 3]) -> [n, 3]`` is the technique's approximation of f_r of the material with state index
+    ``i`` (local frame), evaluated only where the light contributes."""
     px = gb.pixels()
     dtype = gb.dtype
-    frame = pixel_frame(px)
-    wo_l = frame.to_local(px.view.to(dtype))
-    seen_ok = wo_l[:, 2] > 0
-    total = torch.zeros(px.count, 3, dtype=dtype)
     index = state["material_index"]
     groups = [(sel, index[k]) for k, sel in px.objects()]
-    for light in delta_lights(scene):
-        wi, irradiance, _ = incident(light, px.position.to(dtype))
-        ok = lit_side(frame, px.geometric_normal.to(dtype), wi) & seen_ok
-        wi_l = frame.to_local(wi)
+
+    def term(wi_l, wo_l, lit):
+        out = torch.zeros(px.count, 3, dtype=dtype)
         cos = wi_l[:, 2].clamp_min(0.0)
         for sel, i in groups:
-            s = sel & ok
+            s = sel & lit
             if not bool(s.any()):
                 continue
-            f = brdf_of(i, wi_l[s], wo_l[s])
-            total[s] += f * irradiance[s].to(dtype) * cos[s, None]
-    return px.scatter(total)
+            out[s] = brdf_of(i, wi_l[s], wo_l[s]) * cos[s, None]
+        return out
+
+    return px.scatter(shade_delta(gb, scene, term, dtype=dtype))

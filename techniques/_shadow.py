@@ -17,7 +17,8 @@ from .common import delta_light_reason
 
 F64 = torch.float64
 
-__all__ = ["shadow_support", "world_triangles", "world_meshes", "segment_hits", "scene_extent", "light_kind"]
+__all__ = ["shadow_support", "world_triangles", "world_meshes", "ray_triangle_hits", "segment_hits", "scene_extent",
+           "light_kind"]
 
 
 def shadow_support(scene) -> str | None:
@@ -46,6 +47,23 @@ def scene_extent(scene) -> float:
     return float((hi - lo).norm())
 
 
+def ray_triangle_hits(o: torch.Tensor, d: torch.Tensor, tmax: torch.Tensor, tri: torch.Tensor) -> torch.Tensor:
+    """Which triangles ``[F, 3, 3]`` each ray ``o + t d`` (``[m, 3]`` each) hits at 0 < t < ``tmax`` ``[m]``:
+    ``[m, F]`` bool (float64 Moller-Trumbore; edge-on triangles, det = 0, are missed)."""
+    v0, e1, e2 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]          # [F, 3]
+    oo, dd, tm = o[:, None], d[:, None], tmax[:, None]                             # [m, 1, 3]
+    p = torch.linalg.cross(dd.expand(-1, e2.shape[0], -1), e2[None].expand(dd.shape[0], -1, -1))
+    det = (e1[None] * p).sum(-1)
+    ok = det.abs() > 1e-300
+    inv = 1.0 / torch.where(ok, det, torch.ones_like(det))
+    sv = oo - v0[None]
+    u = (sv * p).sum(-1) * inv
+    q = torch.linalg.cross(sv, e1[None].expand_as(sv))
+    v = (dd * q).sum(-1) * inv
+    t = (e2[None] * q).sum(-1) * inv
+    return ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0) & (t < tm)
+
+
 def segment_hits(origins: torch.Tensor, targets_or_dirs: torch.Tensor, tri: torch.Tensor,
                  directional: bool) -> torch.Tensor:
     """How many triangles ``[F, 3, 3]`` each segment crosses, ``[M]`` int64 (float64 Moller-Trumbore).
@@ -63,21 +81,9 @@ def segment_hits(origins: torch.Tensor, targets_or_dirs: torch.Tensor, tri: torc
     else:
         d = targets_or_dirs.to(F64) - o
         tmax = torch.ones(o.shape[0], dtype=F64)
-    v0, e1, e2 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]          # [F, 3]
     out = torch.zeros(o.shape[0], dtype=torch.int64)
     for s in range(0, o.shape[0], 64):
-        oo, dd, tm = o[s:s + 64, None], d[s:s + 64, None], tmax[s:s + 64, None]     # [m, 1, 3]
-        p = torch.linalg.cross(dd.expand(-1, e2.shape[0], -1), e2[None].expand(dd.shape[0], -1, -1))
-        det = (e1[None] * p).sum(-1)
-        ok = det.abs() > 1e-300
-        inv = 1.0 / torch.where(ok, det, torch.ones_like(det))
-        sv = oo - v0[None]
-        u = (sv * p).sum(-1) * inv
-        q = torch.linalg.cross(sv, e1[None].expand_as(sv))
-        v = (dd * q).sum(-1) * inv
-        t = (e2[None] * q).sum(-1) * inv
-        hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0) & (t < tm)
-        out[s:s + 64] = hit.sum(-1)
+        out[s:s + 64] = ray_triangle_hits(o[s:s + 64], d[s:s + 64], tmax[s:s + 64], tri).sum(-1)
     return out
 
 

@@ -7,9 +7,9 @@ Everything here works on the scene's vertices, all objects concatenated in scene
 - :func:`vertex_surface`: position, vertex normal, tangent frame, uv and object of every vertex;
 - :func:`vertex_direct`: the exact BRDF of each vertex's material (:mod:`shadelab.brdf`, parameters at
   the vertex's uv) under the point and directional lights, per camera (local viewer: the view vector
-  from each eye to the vertex), with the hemisphere rule applied at the vertex with its vertex
-  normal (a vertex has no geometric normal: the vertex normal stands for both n_s and n_g), and an
-  optional visibility per (light, vertex);
+  from each eye to the vertex), through the one light loop (:func:`techniques.common.light_loop`) with
+  the hemisphere rule applied at the vertex with its vertex normal (a vertex has no geometric normal:
+  the vertex normal stands for both n_s and n_g), and an optional visibility per (light, vertex);
 - :func:`interpolate_per_camera`: Gouraud interpolation of per-camera vertex values ``[B, V, 3]`` with
   the G-buffer's exact barycentrics, each pixel taking its own camera's values, ``[N, 3]``.
 
@@ -25,12 +25,11 @@ from dataclasses import dataclass
 import torch
 
 from shadelab import brdf as brdf_module
-from shadelab.lighting.lights import incident
 from shadelab.brdf.shading import Frame
 from shadelab.raster.surface import SceneArrays
 from shadelab.geometry.frames import tangent_frame
 
-from .common import delta_lights
+from .common import eval_scene_brdf, light_loop
 
 __all__ = ["VertexSurface", "vertex_surface", "vertex_groups", "vertex_direct", "interpolate_per_camera",
            "front_facing_pixels"]
@@ -79,13 +78,6 @@ def vertex_groups(scene, vs: VertexSurface, dtype: torch.dtype) -> list[tuple[sl
     return out
 
 
-def _eval_groups(groups, wi_l: torch.Tensor, wo_l: torch.Tensor) -> torch.Tensor:
-    out = torch.zeros_like(wi_l)
-    for sl, model, params in groups:
-        out[sl] = model.eval(wi_l[sl], wo_l[sl], params)
-    return out
-
-
 def vertex_direct(scene, eyes: torch.Tensor | None, dtype: torch.dtype, visibility=None,
                   vs: VertexSurface | None = None) -> torch.Tensor:
     """Direct radiance of the point and directional lights at every vertex, per camera.
@@ -99,28 +91,25 @@ def vertex_direct(scene, eyes: torch.Tensor | None, dtype: torch.dtype, visibili
     frame = vs.frame(dtype)
     groups = vertex_groups(scene, vs, dtype)
     pos = vs.position
-    nv = vs.count
-    # per light: local wi, irradiance, the lit-side test (vertex normal only) and visibility
-    lights = []
-    for i, light in enumerate(delta_lights(scene)):
-        wi, irradiance, dist = incident(light, pos)                             # float64
-        ok = (vs.normal * wi).sum(-1) > 0
-        e = torch.where(ok[:, None], irradiance, 0.0)
-        if visibility is not None:
-            e = e * visibility(i, wi, dist)[:, None].to(e.dtype)
-        lights.append((frame.to_local(wi.to(dtype)), e.to(dtype)))
     if eyes is None:
-        wo_list = [torch.zeros(nv, 3, dtype=dtype).index_fill_(1, torch.tensor([2]), 1.0)]
+        wo_list = [vs.normal]
     else:
         wo_list = []
         for eye in eyes.to(torch.float64):
             d = eye - pos
-            wo_list.append(frame.to_local((d / d.norm(dim=-1, keepdim=True).clamp_min(1e-300)).to(dtype)))
-    out = torch.zeros(len(wo_list), nv, 3, dtype=dtype)
-    for b, wo_l in enumerate(wo_list):
-        for wi_l, e in lights:
-            out[b] += _eval_groups(groups, wi_l, wo_l) * e
-    return out
+            wo_list.append(d / d.norm(dim=-1, keepdim=True).clamp_min(1e-300))
+    seen = {}
+
+    def once(i, wi, dist):
+        # a light's visibility at the vertices is the same for every camera: computed once
+        if i not in seen:
+            seen[i] = visibility(i, wi, dist)
+        return seen[i]
+
+    term = lambda wi_l, wo_l, lit: eval_scene_brdf(groups, wi_l, wo_l)           # noqa: E731
+    vis = once if visibility is not None else None
+    return torch.stack([light_loop(scene, pos, frame, vs.normal, wo, term, vis, dtype)
+                        for wo in wo_list])
 
 
 def interpolate_per_camera(gb, values: torch.Tensor) -> torch.Tensor:

@@ -18,7 +18,7 @@ Choices:
 
 * For a fixed v.t = cos alpha_v the Eq. 32 kernel is a function of t.l alone, cos(alpha_l + alpha_v -
   pi)^N: a radially symmetric kernel about t (a cone at polar angle pi - alpha_v), so every slice is
-  prefiltered by :mod:`techniques._prefilter` (group envspec) as a radial kernel: its
+  prefiltered by :mod:`techniques._envspec` (group envspec) as a radial kernel: its
   solid-angle-correct downsampled source with texels <= 1/4 of the cone's half width at half maximum
   acos(2^(-1/N)), its support cone about t. The slices are ``resolution + 1`` values of alpha_v
   uniform in [0, pi] (the 3D texture's third axis, refined with the map), read with linear
@@ -33,7 +33,6 @@ Choices:
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 
@@ -41,31 +40,20 @@ import torch
 
 from shadelab.brdf import banks_normalization
 from shadelab.brdf.shading import front_facing
+from shadelab.schema import Integer
 
 from . import _envfit as EF
-from . import _prefilter as PF
-from .common import models_of, pixel_frame
-from .registry import Technique, register
+from . import _envspec as PF
+from .common import environment_of, environment_reason, models_of, pixel_frame
+from .registry import Technique, param, register
 
 F64 = torch.float64
 
 
 @dataclass(frozen=True)
 class Params:
-    """``resolution``: map resolution R (_prefilter's) and R + 1 slices in v.t; ``parameterization``:
-    latlong, cube, sphere, paraboloid (or _prefilter's aliases)."""
-
-    resolution: int = 16
-    parameterization: str = "paraboloid"
-
-    def validate(self) -> None:
-        if not isinstance(self.resolution, int) or not 4 <= self.resolution <= 512:
-            raise ValueError(f"resolution: expected an integer in 4..512, got {self.resolution!r}")
-        try:
-            PF.canonical(self.parameterization)
-        except ValueError:
-            raise ValueError(f"parameterization: expected one of {', '.join(PF.PARAMETERIZATIONS)}, "
-                             f"got {self.parameterization!r}") from None
+    resolution: int = param(16, Integer(ge=4, le=512), "map resolution R (_envspec's), and R + 1 slices in v.t")
+    parameterization: str = param("paraboloid", PF.PARAMETERIZATION, "map layout: latlong, cube, sphere, paraboloid")
 
 
 def slice_angles(resolution: int) -> torch.Tensor:
@@ -122,9 +110,13 @@ class BanksEnv(Technique):
     knob = "resolution"
     reads = frozenset({"materials", "lights"})
     needs = ("geometric_normal", "shading_normal", "tangent", "view")
+    probes = ("banks_torus_studio",)
+    unsupported = ("banks_torus", "glossy_teapot_sky", "lambert_sphere_studio_point")
+    extremes = ({"resolution": 4, "parameterization": "latlong"}, {"resolution": 4, "parameterization": "cube"},
+                {"resolution": 4, "parameterization": "sphere"}, {"resolution": 4, "parameterization": "paraboloid"})
 
     def supports(self, scene) -> str | None:
-        reason = EF.env_only_reason(scene)
+        reason = environment_reason(scene, alone=True)
         if reason:
             return reason
         others = models_of(scene) - {"banks"}
@@ -139,18 +131,17 @@ class BanksEnv(Technique):
         """``{"objects": {str(k): {"M": [..., (R+1)*3], "D": [..., 3] float32 world-frame maps, "kd",
         "ks": [3], "cN": float}}, "param", "slices"}``."""
         p = self.params
-        env = EF.environment_of(scene)
+        env = environment_of(scene)
         param = PF.canonical(p.parameterization)
         objects, done = {}, {}
         for k, obj in enumerate(scene.objects):
             mat = obj.material
             n = float(mat.params["exponent"].double().reshape(-1)[0])
-            key = json.dumps(n)
-            if key not in done:
+            if n not in done:                  # the maps depend on the exponent alone
                 M, D = banks_maps(env, param, p.resolution, n)
-                done[key] = {"M": M.float(), "D": D.float()}
+                done[n] = {"M": M.float(), "D": D.float()}
             cn = float(banks_normalization(torch.tensor([n], dtype=F64))[0])
-            objects[str(k)] = {**done[key], "kd": mat.params["kd"].double().reshape(3).float(),
+            objects[str(k)] = {**done[n], "kd": mat.params["kd"].double().reshape(3).float(),
                                "ks": mat.params["ks"].double().reshape(3).float(), "cN": cn}
         return {"objects": objects, "param": param, "slices": p.resolution + 1}
 

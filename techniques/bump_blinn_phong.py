@@ -47,40 +47,34 @@ import dataclasses
 import torch
 
 from shadelab.brdf.bump import height_gradient
-from shadelab.lighting.lights import incident
-from shadelab.brdf.shading import lit_side, shading_frame
+from shadelab.brdf.shading import shading_frame
 from shadelab.geometry.frames import tangent_frame
-from shadelab.brdf.texture import ImageTexture
+from shadelab.brdf.texture import ImageTexture, dequantize, quantize
+from shadelab.schema import Integer, String
 
-from ._sbrdf import texel_bump_matrices, texel_centres
-from .common import delta_light_reason, delta_lights, eval_scene_brdf, model_reason, object_groups
-from .registry import Technique, register
+from ._bump import texel_bump_matrices, texel_centres
+from .common import delta_light_reason, eval_scene_brdf, model_reason, object_groups, shade_delta
+from .registry import Technique, param, register
 
-ENCODINGS = ("rgb8", "float")
+#: The normal map's texel formats, as storage precisions of shadelab.brdf.texture (8 bit: unorm over [-1, 1]).
+ENCODINGS = {"rgb8": "8bit", "float": "fp32"}
 SELF_SHADOW = ("kilgard", "step")
 
 
 @dataclasses.dataclass(frozen=True)
-class BumpParams:
-    resolution: int = 256          # normal-map texels per side
-    encoding: str = "rgb8"          # rgb8 (Kilgard) | float
-    self_shadow: str = "kilgard"    # kilgard: s = min(1, 8 max(n.l, 0)) | step: the hemisphere rule alone
-
-    def validate(self) -> None:
-        if not isinstance(self.resolution, int) or isinstance(self.resolution, bool) or not 1 <= self.resolution <= 8192:
-            raise ValueError(f"resolution must be an integer in [1, 8192], got {self.resolution!r}")
-        if self.encoding not in ENCODINGS:
-            raise ValueError(f"encoding must be one of {', '.join(ENCODINGS)}, got {self.encoding!r}")
-        if self.self_shadow not in SELF_SHADOW:
-            raise ValueError(f"self_shadow must be one of {', '.join(SELF_SHADOW)}, got {self.self_shadow!r}")
+class Params:
+    resolution: int = param(256, Integer(ge=1, le=8192), "normal-map texels per side")
+    encoding: str = param("rgb8", String(tuple(ENCODINGS)),
+                          "normal-map texels: rgb8 (Kilgard's 8 bit per channel) or float")
+    self_shadow: str = param("kilgard", String(SELF_SHADOW), "kilgard: s = min(1, 8 max(n.l, 0)); step: the "
+                             "hemisphere rule alone")
 
 
 def encode_normals(n: torch.Tensor, encoding: str) -> torch.Tensor:
-    """Unit tangent-space normals ``[..., 3]`` as the texture stores them, decoded back to [-1, 1]."""
-    if encoding == "float":
-        return n.to(torch.float32)
-    code = torch.round((n.clamp(-1.0, 1.0) + 1.0) * 0.5 * 255.0)           # the 8-bit texel
-    return (code / 255.0 * 2.0 - 1.0).to(torch.float32)
+    """Unit tangent-space normals ``[..., 3]`` as the texture stores them, decoded back to [-1, 1] (float32)."""
+    precision = ENCODINGS[encoding]
+    scale, offset = (2.0, -1.0) if precision == "8bit" else (1.0, 0.0)
+    return dequantize(quantize(n, precision, scale, offset), n.dtype, scale, offset).to(torch.float32)
 
 
 def normal_map(material, mesh, resolution: int, encoding: str) -> torch.Tensor:
@@ -105,10 +99,15 @@ class BumpBlinnPhong(Technique):
                    "float) built from the height map, bilinear lookup and renormalisation, Kilgard's "
                    "self-shadowing clamp")
     capabilities = frozenset({"certain_isotropic", "bump_mapping", "dynamic_lighting"})
-    Params = BumpParams
+    Params = Params
     knob = "resolution"
     reads = frozenset({"geometry", "materials"})
     needs = ("position", "geometric_normal", "normal", "uv", "view")
+    probes = ("bump_plane", "textured_blinn_phong")
+    unsupported = ("unlit_teapot", "lambert_sphere_studio", "ward_torus")
+    extremes = ({"resolution": 1, "encoding": "rgb8", "self_shadow": "kilgard"},
+                {"resolution": 2, "encoding": "float", "self_shadow": "step"},
+                {"resolution": 1024, "encoding": "rgb8", "self_shadow": "kilgard"})
 
     def supports(self, scene) -> str | None:
         reason = model_reason(scene, {"blinn_phong"})
@@ -152,17 +151,13 @@ class BumpBlinnPhong(Technique):
         px = gbuffer.pixels()
         dtype = gbuffer.dtype
         bumped, n, t = self.perturbed_normals(gbuffer, scene, state)
-        ng = px.geometric_normal
-        frame = shading_frame(bumped, ng, t, px.view)
-        wo_l = frame.to_local(px.view)
+        frame = shading_frame(bumped, px.geometric_normal, t, px.view)
         groups = object_groups(scene, px, dtype)
-        total = torch.zeros(px.count, 3, dtype=dtype)
-        for light in delta_lights(scene):
-            wi, irradiance, _ = incident(light, px.position)
-            ok = lit_side(frame, ng, wi)
-            f = eval_scene_brdf(groups, frame.to_local(wi), wo_l)
-            term = torch.where(ok[:, None], f * irradiance.to(dtype), 0.0)
-            if self.params.self_shadow == "kilgard":
-                term = term * (8.0 * (n * wi).sum(-1)).clamp(0.0, 1.0)[:, None]
-            total += term
+        kilgard = None
+        if self.params.self_shadow == "kilgard":
+            def kilgard(i, wi, dist):
+                # Kilgard's self-shadowing clamp on the unperturbed normal
+                return (8.0 * (n * wi).sum(-1)).clamp(0.0, 1.0)
+        total = shade_delta(gbuffer, scene, lambda wi_l, wo_l, lit: eval_scene_brdf(groups, wi_l, wo_l),
+                            visibility=kilgard, frame=frame)
         return px.scatter(total)

@@ -45,33 +45,22 @@ import dataclasses
 
 import torch
 
+from shadelab.schema import Integer, OneOf, String, Vector
+
 from . import _envview as ev
-from .common import pixel_frame
-from .registry import Technique, register
+from .common import distinct_materials, environment_of, pixel_frame
+from .registry import Technique, param, register
 
 F64 = torch.float64
 
 
 @dataclasses.dataclass(frozen=True)
-class CabralParams:
-    views: int = 42                 # stored view directions (geodesic sphere vertex count)
-    resolution: int = 32            # sphere-map side per view
-    grid: tuple = (128, 64)         # quadrature grid (width, height) about each view
-    warp: str = "reflection"        # reflection | rotation
-    viewer: str = "local"           # local | distant
-
-    def validate(self) -> None:
-        if int(self.views) not in ev.GEODESIC_COUNTS:
-            raise ValueError(f"views: expected one of {ev.GEODESIC_COUNTS} (geodesic sphere), got {self.views}")
-        if not (isinstance(self.resolution, int) and 2 <= self.resolution <= 1024):
-            raise ValueError(f"resolution: expected an integer in [2, 1024], got {self.resolution!r}")
-        g = tuple(self.grid)
-        if len(g) != 2 or any((not isinstance(x, int)) or x < 2 for x in g):
-            raise ValueError(f"grid: expected [width, height] integers >= 2, got {self.grid!r}")
-        if self.warp not in ("reflection", "rotation"):
-            raise ValueError(f"warp: expected 'reflection' or 'rotation', got {self.warp!r}")
-        if self.viewer not in ("local", "distant"):
-            raise ValueError(f"viewer: expected 'local' or 'distant', got {self.viewer!r}")
+class Params:
+    views: int = param(42, OneOf(ev.GEODESIC_COUNTS), "stored view directions (geodesic sphere vertex count)")
+    resolution: int = param(32, Integer(ge=2, le=1024), "sphere-map side per view")
+    grid: tuple = param((128, 64), Vector(2, Integer(ge=2)), "quadrature grid [width, height] about each view")
+    warp: str = param("reflection", String(("reflection", "rotation")), "how a stored view is warped to the pixel's")
+    viewer: str = param("local", String(("local", "distant")), "per-pixel view, or the camera axis for all pixels")
 
 
 def pixel_views(gbuffer, px, viewer: str) -> torch.Tensor:
@@ -126,10 +115,16 @@ class CabralRSIBR(Technique):
                    "sparse (geodesic) view directions as sphere maps, warped along the reflected view and "
                    "blended barycentrically over the 3 nearest views")
     capabilities = frozenset({"isotropic"})
-    Params = CabralParams
+    Params = Params
     knob = "views"
     reads = frozenset({"materials", "lights"})
     needs = ("geometric_normal", "shading_normal", "tangent", "view")
+    probes = ("glossy_teapot_sky", "lambert_sphere_studio")
+    unsupported = ("lambert_sphere_studio_point", "ward_sphere_sky", "banks_torus_studio", "mirror_sphere_sky",
+                   "diffuse_corner")
+    extremes = ({"views": 12, "resolution": 2, "grid": (16, 8)},
+                {"views": 12, "resolution": 8, "grid": (16, 8), "warp": "rotation", "viewer": "distant"},
+                {"views": 42, "resolution": 4, "grid": (2, 2)})
 
     def supports(self, scene) -> str | None:
         return ev.envview_support(scene)
@@ -138,15 +133,10 @@ class CabralRSIBR(Technique):
         """Maps ``[O, K, M, M, 3]`` float64 for every object's material (O objects)."""
         p = self.params
         views, faces = ev.geodesic_sphere(int(p.views))
-        env = ev.scene_envmap(scene)
-        cache: dict[str, torch.Tensor] = {}
-        maps = []
-        for obj in scene.objects:
-            key = repr(obj.material.spec) if obj.material.spec else repr(id(obj.material))
-            if key not in cache:
-                cache[key] = ev.tabulate(obj.material, env, views, int(p.resolution), tuple(p.grid))
-            maps.append(cache[key])
-        return {"maps": torch.stack(maps), "views": views, "faces": faces,
+        env = environment_of(scene)
+        materials, index = distinct_materials(scene)
+        maps = [ev.tabulate(mat, env, views, int(p.resolution), tuple(p.grid)) for mat in materials]
+        return {"maps": torch.stack([maps[i] for i in index]), "views": views, "faces": faces,
                 "frames": ev.view_frames(views), "inverses": ev.triangle_inverses(views, faces),
                 "adjacency": ev.vertex_faces(faces, views.shape[0])}
 

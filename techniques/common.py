@@ -3,18 +3,28 @@
 Kernels work on the compacted foreground (``gb.pixels()``, ``[N, C]``) in the G-buffer's dtype and
 scatter back at the end. The hemisphere rule is :mod:`shadelab.brdf.shading`'s, the BRDFs
 :mod:`shadelab.brdf`'s: a technique's error is its own approximation, never a different model.
+
+Point and directional lights are summed by one loop, :func:`light_loop` (over any points: pixels,
+vertices, texels) and :func:`shade_delta` (over the G-buffer's foreground); the mask of every light is
+:func:`shadelab.brdf.shading.light_contributes`, the rule the reference applies. A technique gives
+only its own f_r cos(theta_i) (a ``term``), and the shadow techniques their visibility;
+:func:`direct_delta` is the loop with the exact BRDF.
 """
 
 from __future__ import annotations
+
+import json
 
 import torch
 
 from shadelab import brdf as brdf_module
 from shadelab.lighting.lights import EnvironmentLight, incident, scene_lights
-from shadelab.brdf.shading import Frame, lit_side, shading_frame
+from shadelab.brdf.shading import Frame, light_contributes, shading_frame
 
-__all__ = ["pixel_frame", "object_groups", "eval_scene_brdf", "delta_lights", "direct_delta",
-           "has_environment", "environment_of", "environment_reason", "models_of", "model_reason", "delta_light_reason"]
+__all__ = ["pixel_frame", "object_groups", "eval_scene_brdf", "delta_lights", "light_loop", "shade_delta",
+           "direct_delta",
+           "has_environment", "environment_of", "environment_reason", "material_key", "distinct_materials",
+           "models_of", "model_reason", "delta_light_reason"]
 
 
 def pixel_frame(px) -> Frame:
@@ -27,13 +37,14 @@ def object_groups(scene, px, dtype: torch.dtype) -> list[tuple[torch.Tensor, obj
     out = []
     for k, sel in px.objects():
         mat = scene.objects[k].material
-        uv = px.uv[sel].to(torch.float64) if mat.is_textured else None
+        uv = px.material_uv()[sel].to(torch.float64) if mat.is_textured else None
         out.append((sel, brdf_module.get(mat.model), mat.params_at(uv, int(sel.sum()), dtype)))
     return out
 
 
 def eval_scene_brdf(groups, wi_l: torch.Tensor, wo_l: torch.Tensor) -> torch.Tensor:
-    """f_r cos(theta_i) of each pixel's own material, local directions ``[N, 3]`` -> ``[N, 3]``."""
+    """f_r cos(theta_i) of each point's own material, local directions ``[N, 3]`` -> ``[N, 3]`` (``groups``:
+    (selection: a mask or a slice, BRDF, parameters) per object, as :func:`object_groups` gives)."""
     out = torch.zeros_like(wi_l)
     for sel, model, params in groups:
         out[sel] = model.eval(wi_l[sel], wo_l[sel], params)
@@ -71,41 +82,98 @@ def delta_light_reason(scene) -> str | None:
     return None
 
 
+def light_loop(scene, position: torch.Tensor, frame: Frame, geometric_normal: torch.Tensor, wo: torch.Tensor,
+               term, visibility=None, dtype: torch.dtype | None = None) -> torch.Tensor:
+    """The one loop over the scene's point and directional lights, at points ``[M]``: ``[M, 3]`` in ``dtype``.
+
+    ``sum_i where(light_contributes(frame, geometric_normal, wo, wi_i), term(...) * E_i * V_i, 0)``, with
+    ``(wi_i, E_i, dist_i) = incident(light_i, position)`` (world, in ``position``'s dtype). ``frame`` is
+    the BRDF's frame at each point (:func:`shadelab.brdf.shading.shading_frame` with this ``wo``, or a
+    technique's own, e.g. on bumped normals); ``wo`` world, unit, towards the eye.
+
+    ``term(wi_l, wo_l, lit) -> [M, 3]``: the technique's f_r cos(theta_i) at the local directions
+    (``frame``'s, in ``dtype``) for the mask ``lit`` ``[M]`` of this light; lanes outside ``lit`` are
+    discarded with ``torch.where`` (never multiplied by the mask), so they may hold anything, and a
+    term may leave them unevaluated. ``visibility(light_index, wi [M, 3], dist [M]) -> [M]`` in [0, 1]
+    multiplies each light (shadow maps, shadow volumes, horizon maps); None: unshadowed. ``dtype``
+    defaults to ``frame``'s.
+    """
+    dtype = dtype or frame.n.dtype
+    wo_l = frame.to_local(wo.to(dtype))
+    total = torch.zeros(position.shape[0], 3, dtype=dtype)
+    for i, light in enumerate(delta_lights(scene)):
+        wi, irradiance, dist = incident(light, position)
+        lit = light_contributes(frame, geometric_normal, wo, wi)
+        value = term(frame.to_local(wi.to(dtype)), wo_l, lit) * irradiance.to(dtype)
+        if visibility is not None:
+            value = value * visibility(i, wi, dist)[:, None]
+        total += torch.where(lit[:, None], value, 0.0)
+    return total
+
+
+def shade_delta(gb, scene, term, visibility=None, frame: Frame | None = None,
+                dtype: torch.dtype | None = None) -> torch.Tensor:
+    """:func:`light_loop` over the G-buffer's foreground pixels: ``[N, 3]`` in ``dtype`` (gb's by default).
+
+    ``frame``: the BRDF's frame per pixel, :func:`pixel_frame` unless given (a technique that perturbs
+    its normals passes its own, built by ``shading_frame`` with the pixels' view); the hemisphere rule
+    takes the G-buffer's geometric normal and view either way.
+    """
+    px = gb.pixels()
+    dtype = dtype or gb.dtype
+    frame = frame if frame is not None else pixel_frame(px)
+    return light_loop(scene, px.position, frame, px.geometric_normal, px.view, term, visibility, dtype)
+
+
 def direct_delta(gb, scene, visibility=None) -> torch.Tensor:
-    """Exact direct lighting from the point and directional lights ``[N, 3]`` (gb's dtype).
+    """Exact direct lighting from the point and directional lights ``[N, 3]`` (gb's dtype): the scene's
+    own BRDFs in :func:`shade_delta`.
 
     ``visibility(light_index, wi [N, 3], dist [N]) -> [N]`` in [0, 1] multiplies each light (shadow
     techniques pass theirs); None means unshadowed.
     """
-    px = gb.pixels()
-    dtype = gb.dtype
-    frame = pixel_frame(px)
-    wo_l = frame.to_local(px.view)
-    groups = object_groups(scene, px, dtype)
-    total = torch.zeros(px.count, 3, dtype=dtype)
-    for i, light in enumerate(delta_lights(scene)):
-        wi, irradiance, dist = incident(light, px.position)
-        ok = lit_side(frame, px.geometric_normal, wi)
-        f = eval_scene_brdf(groups, frame.to_local(wi), wo_l)
-        term = torch.where(ok[:, None], f * irradiance.to(dtype), 0.0)
-        if visibility is not None:
-            term = term * visibility(i, wi, dist)[:, None]
-        total += term
-    return total
+    groups = object_groups(scene, gb.pixels(), gb.dtype)
+    return shade_delta(gb, scene, lambda wi_l, wo_l, lit: eval_scene_brdf(groups, wi_l, wo_l), visibility)
 
 
 def environment_of(scene):
-    """The scene's single environment light's EnvMap, or None."""
+    """The EnvMap (world-frame lookups) of the scene's environment light, or None if it has none (a
+    scene has at most one: :mod:`shadelab.scene`)."""
     envs = [lt for lt in scene_lights(scene) if isinstance(lt, EnvironmentLight)]
     return envs[0].envmap if envs else None
 
 
-def environment_reason(scene) -> str | None:
-    """None if the scene has exactly one environment light, else why not (read from the spec, so
-    that no map is built)."""
+def environment_reason(scene, alone: bool = False) -> str | None:
+    """None if the scene has exactly one environment light (and, with ``alone``, no other light), else
+    why not: the supports() rule of every environment-map technique (read from the spec, so that no
+    map is built)."""
     n = sum(1 for spec in scene.lights if spec["type"] == "environment")
     if n == 0:
         return "needs an environment light"
     if n > 1:
         return f"one environment light only; the scene has {n}"
+    if alone and len(scene.lights) > n:
+        return "environment light only; the scene also has point or directional lights"
     return None
+
+
+def material_key(material) -> str:
+    """The dedup key of a material: identical materials (equal specs) share one precompute. The
+    canonical JSON of its spec; a material built without a spec (in Python) is only itself."""
+    if not material.spec:
+        return f"id:{id(material)}"
+    return json.dumps(material.spec, sort_keys=True, default=str)
+
+
+def distinct_materials(scene) -> tuple[list, list[int]]:
+    """The distinct materials of the scene (by :func:`material_key`, in object order) and, per object,
+    the index of its material among them."""
+    keys: dict[str, int] = {}
+    materials, index = [], []
+    for obj in scene.objects:
+        key = material_key(obj.material)
+        if key not in keys:
+            keys[key] = len(materials)
+            materials.append(obj.material)
+        index.append(keys[key])
+    return materials, index

@@ -7,7 +7,7 @@ environment) and look it up per pixel by the normal. This technique does exactly
 
 * precompute: E at the texel directions of a world-frame map in ``parameterization`` (default
   ``cube``, 6 x R x R; also latlong [R, 2R], sphere, paraboloid) at ``resolution`` R, by
-  :func:`techniques._prefilter.prefilter_map` with :func:`techniques._prefilter.cosine_kernel`:
+  :func:`techniques._envspec.prefilter_map` with :func:`techniques._envspec.cosine_kernel`:
   the sum over a solid-angle-correct downsampled cube copy of the environment (the module's source
   rule: a 32 x 32 x 6 cube copy for the cosine lobe, supersampled from the full map, so the sun is
   integrated with its full power; worst relative error of E on a constant map 2e-4), restricted to the hemisphere about each texel direction;
@@ -35,28 +35,18 @@ from dataclasses import dataclass
 import torch
 
 from shadelab.brdf.shading import front_facing
+from shadelab.schema import Integer
 
-from . import _prefilter as P
+from . import _envspec as P
 from .common import (delta_lights, direct_delta, environment_of, environment_reason, models_of, object_groups,
                      pixel_frame)
-from .registry import Technique, register
+from .registry import Technique, param, register
 
 
 @dataclass(frozen=True)
-class EnvDiffuseParams:
-    """``resolution``: R texels per side of the irradiance map; ``parameterization``: its layout
-    (latlong | cube | sphere | paraboloid, aliases sphere_map, dual_paraboloid)."""
-
-    resolution: int = 16
-    parameterization: str = "cube"
-
-    def validate(self) -> None:
-        if isinstance(self.resolution, bool) or not isinstance(self.resolution, int) or not 2 <= self.resolution <= 1024:
-            raise ValueError(f"resolution: expected an integer in [2, 1024], got {self.resolution!r}")
-        try:
-            P.canonical(self.parameterization)
-        except (ValueError, TypeError) as e:
-            raise ValueError(f"parameterization: {e}") from None
+class Params:
+    resolution: int = param(16, Integer(ge=2, le=1024), "R texels per side of the irradiance map")
+    parameterization: str = param("cube", P.PARAMETERIZATION, "its layout: latlong, cube, sphere, paraboloid")
 
 
 @register("env_diffuse")
@@ -64,10 +54,16 @@ class EnvDiffuse(Technique):
     survey = "§7.3.2 [54, 21] (Eq. 18)"
     description = "brute-force irradiance environment map (cosine prefilter), looked up by the normal, times k_d/pi"
     capabilities = frozenset({"diffuse", "dynamic_objects"})
-    Params = EnvDiffuseParams
+    Params = Params
     knob = "resolution"
     reads = frozenset({"lights"})
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view", "uv")  # uv: textured materials
+    probes = ("lambert_sphere_studio", "lambert_sphere_studio_point",
+              "textured_lambert_sphere_studio")
+    unsupported = ("phong_spheres_sky", "diffuse_corner")
+    extremes = ({"resolution": 2, "parameterization": "latlong"}, {"resolution": 2, "parameterization": "cube"},
+                {"resolution": 2, "parameterization": "sphere"}, {"resolution": 2, "parameterization": "paraboloid"},
+                {"resolution": 16, "parameterization": "latlong"})
 
     def supports(self, scene) -> str | None:
         others = models_of(scene) - {"lambert"}

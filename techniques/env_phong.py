@@ -9,7 +9,7 @@ Precompute (reads materials and lights): for every distinct exponent N of the sc
 and one irradiance map E(n) = integral over n.l > 0 of (n.l) L_in(l) dl (Eq. 18), each in the
 parameterisation ``parameterization`` (default ``paraboloid``, the dual paraboloid of [29]; also
 ``latlong``, ``cube``, ``sphere``) at ``resolution`` R (a 2R x R lat-long, R x R cube faces, an R x R
-sphere map, two R x R paraboloid images), prefiltered by :mod:`techniques._prefilter` (downsampled
+sphere map, two R x R paraboloid images), prefiltered by :mod:`techniques._envspec` (downsampled
 solid-angle-correct copy of the map, sums restricted to the lobe's support cone; see there).
 
 Per frame, per foreground pixel (batched, the hemisphere rule's normal n, the view v, the mirrored
@@ -43,32 +43,22 @@ import torch
 
 from shadelab.brdf.base import schlick
 from shadelab.brdf.shading import front_facing
+from shadelab.schema import Integer, String
 
-from . import _envlobe as EL
-from . import _prefilter as PF
-from .common import delta_lights, direct_delta, models_of, object_groups, pixel_frame
-from .registry import Technique, register
+from . import _envphong as EL
+from . import _envspec as PF
+from .common import (delta_lights, direct_delta, environment_of, environment_reason, models_of, object_groups,
+                     pixel_frame)
+from .registry import Technique, param, register
 
 VARIANTS = {"plain": "phong", "fresnel": "phong_fresnel"}
 
 
 @dataclass(frozen=True)
 class Params:
-    """``resolution``: map size per side (R >= 2); ``variant``: ``plain`` or ``fresnel``;
-    ``parameterization``: ``latlong``, ``cube``, ``sphere``, ``paraboloid``."""
-
-    resolution: int = 32
-    variant: str = "plain"
-    parameterization: str = "paraboloid"
-
-    def validate(self) -> None:
-        if isinstance(self.resolution, bool) or not isinstance(self.resolution, int) or self.resolution < 2:
-            raise ValueError(f"resolution: expected an integer >= 2, got {self.resolution!r}")
-        if self.variant not in VARIANTS:
-            raise ValueError(f"variant: expected one of {', '.join(VARIANTS)}, got {self.variant!r}")
-        if PF.ALIASES.get(self.parameterization, self.parameterization) not in PF.PARAMETERIZATIONS:
-            raise ValueError(f"parameterization: expected one of {', '.join(PF.PARAMETERIZATIONS)}, "
-                             f"got {self.parameterization!r}")
+    resolution: int = param(32, Integer(ge=2), "map size per side")
+    variant: str = param("plain", String(tuple(VARIANTS)), "plain (Eq. 22) or fresnel (Eq. 23's mix)")
+    parameterization: str = param("paraboloid", PF.PARAMETERIZATION, "map layout: latlong, cube, sphere, paraboloid")
 
 
 @register("env_phong")
@@ -80,15 +70,20 @@ class EnvPhong(Technique):
     Params = Params
     knob = "resolution"
     reads = frozenset({"materials", "lights"})
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view", "uv")  # uv: textured materials
+    probes = ("phong_sphere_studio", "textured_lambert_sphere_studio")
+    unsupported = ("phong_textured_exponent_sky", "ward_sphere_sky", "blinn_phong_teapot")
+    extremes = ({"resolution": 2, "parameterization": "latlong"}, {"resolution": 2, "parameterization": "cube"},
+                {"resolution": 2, "parameterization": "sphere"}, {"resolution": 2, "parameterization": "paraboloid"},
+                {"resolution": 16, "parameterization": "cube"})
 
     def _model(self) -> str:
         return VARIANTS[self.params.variant]
 
     def supports(self, scene) -> str | None:
-        envs = EL.environments(scene)
-        if len(envs) != 1:
-            return f"needs exactly one environment light; the scene has {len(envs)}"
+        reason = environment_reason(scene)
+        if reason:
+            return reason
         allowed = {self._model(), "lambert"}
         others = models_of(scene) - allowed
         if others:
@@ -109,7 +104,7 @@ class EnvPhong(Technique):
     def precompute(self, scene) -> dict:
         """``{"parameterization", "resolution", "exponents": [K] float64, "glossy": [*map, 3K] float64
         (Q_N per exponent), "irradiance": [*map, 3] float64}`` (world frame)."""
-        env = EL.environment_of(scene)
+        env = environment_of(scene)
         param = PF.canonical(self.params.parameterization)
         exps = self._exponents(scene)
         state = {"parameterization": param, "resolution": self.params.resolution,

@@ -11,8 +11,8 @@ hardware's bilinear filter. This technique does exactly that:
   (Heidrich-Seidel's dual paraboloid [28], 2 x R x R; alias ``dual_paraboloid``) at ``resolution`` R,
   each texel the solid-angle-weighted average of the source map over the texel (supersampled
   with the parameterisation's Jacobian: shadelab.lighting.envmap's exact conversions, through
-  :func:`techniques._prefilter.resample`; ``supersample = 0`` picks about one sub-sample per source
-  row covered, :func:`techniques._prefilter.auto_supersample`);
+  :func:`techniques._envspec.resample`; ``supersample = 0`` picks about one sub-sample per source
+  row covered, :func:`techniques._envspec.auto_supersample`);
 * shade: ``k_s(x) * lookup(r_v)`` bilinear (edge-clamped within a cube face or disc image, as the
   hardware without seamless filtering), where the hemisphere rule of shadelab.brdf.shading lets light in
   (``n_s . r > 0`` and ``n_g . r > 0``; frame on n_g where n_s faces away from the eye), else 0.
@@ -39,31 +39,18 @@ from dataclasses import dataclass
 import torch
 
 from shadelab.brdf.shading import front_facing, lit_side
+from shadelab.schema import Integer
 
-from . import _prefilter as P
+from . import _envspec as P
 from .common import environment_of, environment_reason, models_of, object_groups, pixel_frame
-from .registry import Technique, register
+from .registry import Technique, param, register
 
 
 @dataclass(frozen=True)
-class EnvSpecularParams:
-    """``parameterization``: latlong | cube | sphere | paraboloid (aliases sphere_map,
-    dual_paraboloid); ``resolution``: R texels per side (latlong [R, 2R]); ``supersample``: sub-samples
-    per texel side for the resampling, 0 = automatic."""
-
-    parameterization: str = "cube"
-    resolution: int = 64
-    supersample: int = 0
-
-    def validate(self) -> None:
-        try:
-            P.canonical(self.parameterization)
-        except (ValueError, TypeError) as e:
-            raise ValueError(f"parameterization: {e}") from None
-        if isinstance(self.resolution, bool) or not isinstance(self.resolution, int) or not 2 <= self.resolution <= 4096:
-            raise ValueError(f"resolution: expected an integer in [2, 4096], got {self.resolution!r}")
-        if isinstance(self.supersample, bool) or not isinstance(self.supersample, int) or not 0 <= self.supersample <= 64:
-            raise ValueError(f"supersample: expected an integer in [0, 64], got {self.supersample!r}")
+class Params:
+    parameterization: str = param("cube", P.PARAMETERIZATION, "map layout: latlong, cube, sphere, paraboloid")
+    resolution: int = param(64, Integer(ge=2, le=4096), "R texels per side (latlong [R, 2R])")
+    supersample: int = param(0, Integer(ge=0, le=64), "sub-samples per texel side of the resampling, 0 = automatic")
 
 
 @register("env_specular")
@@ -72,10 +59,16 @@ class EnvSpecular(Technique):
     description = ("mirror environment mapping: the environment in one parameterisation (latlong, cube, "
                    "sphere, paraboloid), k_s L_in(r_v) looked up bilinearly")
     capabilities = frozenset({"dynamic_objects"})
-    Params = EnvSpecularParams
+    Params = Params
     knob = "resolution"
     reads = frozenset({"lights"})
     needs = ("geometric_normal", "shading_normal", "tangent", "view")
+    probes = ("mirror_sphere_sky",)
+    unsupported = ("mirror_sphere_point", "lambert_sphere_studio")
+    extremes = ({"resolution": 2, "parameterization": "latlong"}, {"resolution": 2, "parameterization": "cube"},
+                {"resolution": 2, "parameterization": "sphere"},
+                {"resolution": 2, "parameterization": "paraboloid", "supersample": 64},
+                {"resolution": 64, "parameterization": "cube", "supersample": 0})
 
     def supports(self, scene) -> str | None:
         others = models_of(scene) - {"mirror"}
@@ -85,7 +78,7 @@ class EnvSpecular(Technique):
 
     def precompute(self, scene) -> dict:
         """``{"param": str, "map": image float32}`` (world frame; shape per
-        :func:`techniques._prefilter.texel_directions` plus 3 channels)."""
+        :func:`techniques._envspec.texel_directions` plus 3 channels)."""
         env = environment_of(scene)
         p = P.canonical(self.params.parameterization)
         img = P.resample(env, p, self.params.resolution, self.params.supersample)

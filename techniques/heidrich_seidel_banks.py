@@ -14,7 +14,7 @@ hemisphere rule of :mod:`shadelab.brdf.shading`. The tangent is the G-buffer's (
 shading normal, the BRDF module's local x), so the lookup coordinates are the exact model's.
 
 Choices: texel centres at the ends of [-1, 1] (the texture matrix maps +-1 onto the outer texel
-centres), bilinear with clamp to edge; ``precision`` (float32 by default; fp16 and 8bit range-scaled
+centres), bilinear with clamp to edge; ``precision`` (fp32 by default; fp16 and 8bit range-scaled
 by the table's maximum, c_N ~ sqrt(N / 8 pi)) as in :mod:`techniques._tables`. One table per object
 (its exponent); homogeneous ``banks`` materials only; point and directional lights, no shadows. The
 precompute reads materials only: moving a light reuses it (dynamic lighting).
@@ -28,12 +28,12 @@ from dataclasses import dataclass
 import torch
 
 from shadelab.brdf import banks_normalization
-from shadelab.lighting.lights import incident
-from shadelab.brdf.shading import lit_side
+from shadelab.brdf.texture import PRECISIONS
+from shadelab.schema import Integer, String
 
 from . import _tables as T
-from .common import delta_light_reason, delta_lights, model_reason, object_groups, pixel_frame
-from .registry import Technique, register
+from .common import delta_light_reason, model_reason, object_groups, shade_delta
+from .registry import Technique, param, register
 
 
 def banks_terms(lt: torch.Tensor, vt: torch.Tensor, exponent: float) -> torch.Tensor:
@@ -46,6 +46,12 @@ def banks_terms(lt: torch.Tensor, vt: torch.Tensor, exponent: float) -> torch.Te
     return torch.stack([sl / math.pi, lobe], dim=-1)
 
 
+@dataclass(frozen=True)
+class Params:
+    resolution: int = param(64, Integer(ge=2, le=1 << 14), "texels per axis of the (l.t, v.t) table")
+    precision: str = param("fp32", String(PRECISIONS), "table storage (fp16 and 8bit range-scaled)")
+
+
 @register("heidrich_seidel_banks")
 class HeidrichSeidelBanks(Technique):
     survey = "§6.2.2 [27]"
@@ -54,15 +60,12 @@ class HeidrichSeidelBanks(Technique):
     knob = "resolution"
     reads = frozenset({"materials"})
     needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+    probes = ("banks_torus",)
+    unsupported = ("banks_torus_studio", "banks_textured", "cook_torrance_spheres")
+    extremes = ({"resolution": 2, "precision": "8bit"}, {"resolution": 2, "precision": "fp16"},
+                {"resolution": 256, "precision": "fp32"})
 
-    @dataclass(frozen=True)
-    class Params:
-        resolution: int = 64          # texels per axis of the (l.t, v.t) table
-        precision: str = "float32"    # float32 | fp16 | 8bit (range-scaled)
-
-        def validate(self) -> None:
-            T.check_resolution("resolution", self.resolution)
-            T.check_precision("precision", self.precision)
+    Params = Params
 
     def supports(self, scene) -> str | None:
         reason = model_reason(scene, {"banks"})
@@ -87,19 +90,15 @@ class HeidrichSeidelBanks(Technique):
         """Radiance ``[B, H, W, 3]`` (G-buffer dtype); world directions ``[N, 3]``, tangent from the G-buffer."""
         px = gbuffer.pixels()
         dtype = gbuffer.dtype
-        frame = pixel_frame(px)
-        wo_l = frame.to_local(px.view)
         groups = object_groups(scene, px, dtype)
-        total = torch.zeros(px.count, 3, dtype=dtype)
-        for light in delta_lights(scene):
-            wi, irradiance, _ = incident(light, px.position)
-            ok = lit_side(frame, px.geometric_normal, wi) & (wo_l[:, 2] > 0)
-            wi_l = frame.to_local(wi)
+
+        def term(wi_l, wo_l, lit):
             nl = wi_l[:, 2].clamp_min(0.0)
             f = torch.zeros(px.count, 3, dtype=dtype)
             for sel, _, params in groups:
                 k = int(px.instance[sel][0])
                 tab = T.lookup_2d(state["objects"][k]["table"], wi_l[sel, 0].clamp(-1, 1), wo_l[sel, 0].clamp(-1, 1))
                 f[sel] = (params["kd"].to(dtype) * tab[:, 0:1] + params["ks"].to(dtype) * tab[:, 1:2]) * nl[sel, None]
-            total += torch.where(ok[:, None], f * irradiance.to(dtype), 0.0)
-        return px.scatter(total)
+            return f
+
+        return px.scatter(shade_delta(gbuffer, scene, term))

@@ -23,7 +23,7 @@ Choices:
 - Texel centres: texture coordinates are mapped (the texture matrix) so that the first and last texel
   centres fall on the ends of each axis ([0, 1] for every dot product), so the peak n.h = 1 is a texel;
   lookups are bilinear with clamp to edge (:mod:`techniques._tables`).
-- ``precision``: ``float32``, ``fp16`` or ``8bit``, each table range-scaled by its maximum (D reaches
+- ``precision``: ``fp32``, ``fp16`` or ``8bit``, each table range-scaled by its maximum (D reaches
   1/(pi m^2); G/(4 n.v) reaches ~1/(6 m) at grazing view) and the scale multiplied after the lookup.
 - The diffuse term k_d/pi (n.l) and k_s are applied analytically per pixel (k_s is a constant of the
   homogeneous material); the light's irradiance and the hemisphere rule of :mod:`shadelab.brdf.shading`
@@ -41,12 +41,12 @@ from dataclasses import dataclass
 import torch
 
 from shadelab.brdf import CookTorrance, beckmann_d, smith_g1, smith_g1_over_cos
-from shadelab.lighting.lights import incident
-from shadelab.brdf.shading import lit_side
+from shadelab.brdf.texture import PRECISIONS
+from shadelab.schema import Integer, String
 
 from . import _tables as T
-from .common import delta_light_reason, delta_lights, model_reason, object_groups, pixel_frame
-from .registry import Technique, register
+from .common import delta_light_reason, model_reason, object_groups, shade_delta
+from .registry import Technique, param, register
 
 D_PARAMS = ("sqrt", "theta", "cos")
 
@@ -105,6 +105,13 @@ def build_tables(material_params: dict, resolution: int, precision: str, d_param
             "g": T.build_2d(g, resolution, [0.0, 0.0], [1.0, 1.0], precision, ends=True)}
 
 
+@dataclass(frozen=True)
+class Params:
+    resolution: int = param(64, Integer(ge=2, le=1 << 14), "texels per axis of both tables")
+    precision: str = param("fp32", String(PRECISIONS), "table storage (fp16 and 8bit range-scaled)")
+    d_param: str = param("sqrt", String(D_PARAMS), "D axis: sqrt(1 - n.h), theta_h or n.h (naive)")
+
+
 @register("heidrich_seidel_ct")
 class HeidrichSeidelCT(Technique):
     survey = "§6.2.2 [29]"
@@ -114,18 +121,13 @@ class HeidrichSeidelCT(Technique):
     knob = "resolution"
     reads = frozenset({"materials"})
     needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+    probes = ("cook_torrance_spheres",)
+    unsupported = ("cook_torrance_textured", "glossy_teapot_sky", "blinn_phong_teapot")
+    extremes = ({"resolution": 2, "precision": "8bit", "d_param": "theta"},
+                {"resolution": 2, "precision": "fp16", "d_param": "cos"},
+                {"resolution": 256, "precision": "fp32", "d_param": "sqrt"})
 
-    @dataclass(frozen=True)
-    class Params:
-        resolution: int = 64          # texels per axis of both tables
-        precision: str = "float32"    # float32 | fp16 | 8bit (range-scaled)
-        d_param: str = "sqrt"         # D axis: sqrt(1 - n.h) | theta_h | n.h (naive)
-
-        def validate(self) -> None:
-            T.check_resolution("resolution", self.resolution)
-            T.check_precision("precision", self.precision)
-            if self.d_param not in D_PARAMS:
-                raise ValueError(f"d_param: must be one of {', '.join(D_PARAMS)}, got {self.d_param!r}")
+    Params = Params
 
     def supports(self, scene) -> str | None:
         reason = model_reason(scene, {"cook_torrance"})
@@ -150,15 +152,10 @@ class HeidrichSeidelCT(Technique):
         """Radiance ``[B, H, W, 3]`` in the G-buffer's dtype; directions world ``[N, 3]``, local per pixel."""
         px = gbuffer.pixels()
         dtype = gbuffer.dtype
-        frame = pixel_frame(px)
-        wo_l = frame.to_local(px.view)
         groups = object_groups(scene, px, dtype)
-        total = torch.zeros(px.count, 3, dtype=dtype)
         d_param = self.params.d_param
-        for light in delta_lights(scene):
-            wi, irradiance, _ = incident(light, px.position)
-            ok = lit_side(frame, px.geometric_normal, wi) & (wo_l[:, 2] > 0)
-            wi_l = frame.to_local(wi)
+
+        def term(wi_l, wo_l, lit):
             hv = wi_l + wo_l
             h = hv / hv.norm(dim=-1, keepdim=True).clamp_min(torch.finfo(dtype).tiny)
             nl, nv, nh = wi_l[:, 2], wo_l[:, 2], h[:, 2]
@@ -172,5 +169,6 @@ class HeidrichSeidelCT(Technique):
                 spec = params["ks"].to(dtype) * fd * g[:, None]
                 diff = params["kd"].to(dtype) * (nl[sel].clamp_min(0.0) / math.pi)[:, None]
                 f[sel] = diff + spec
-            total += torch.where(ok[:, None], f * irradiance.to(dtype), 0.0)
-        return px.scatter(total)
+            return f
+
+        return px.scatter(shade_delta(gbuffer, scene, term))

@@ -12,7 +12,7 @@ into the direct light texture L_d, yielding the light arriving at p in direction
 contributions from all q_i = S_i[p] have to be summed up. [...] Good quality needs more than 50 sample
 directions."
 
-What this file does (per height field, techniques/_heightfield.py):
+What this file does (per height field, techniques/_horizon.py):
 
 - precompute (geometry and materials only, never lights): D = ``directions`` directions d_i on the
   whole sphere of the height field's local frame (y up), the first D points of the Halton sequence in
@@ -46,25 +46,22 @@ from dataclasses import dataclass
 import torch
 
 from shadelab import brdf as brdf_module
-from shadelab.lighting.lights import incident
-from shadelab.brdf.shading import front_facing, lit_side, shading_frame
+from shadelab.brdf.shading import lit_side, shading_frame
 
-from ._heightfield import (F64, check_int, halton, height_fields, horizon_tables, horizon_visibility,
-                           horizon_visibility_fn, light_local, support_reason, texel_surface, texel_uv)
-from .common import delta_lights, direct_delta
-from .registry import Technique, register
+from shadelab.schema import Integer
+
+from ._horizon import (F64, bilinear, halton, height_fields, horizon_tables, horizon_visibility,
+                       horizon_visibility_fn, light_local, support_reason, texel_surface, texel_uv)
+from .common import direct_delta, light_loop
+from .registry import Technique, param, register
 
 
 @dataclass(frozen=True)
 class Params:
-    directions: int = 64        # D scattering directions (the survey: > 50 for quality)
-    resolution: int = 32        # side of the scattering and direct-light textures
-    azimuths: int = 32          # K of the horizon map used for the direct light's self-shadowing
-
-    def validate(self) -> None:
-        check_int("directions", self.directions, 1, 4096)
-        check_int("resolution", self.resolution, 2, 1024)
-        check_int("azimuths", self.azimuths, 2, 256)
+    directions: int = param(64, Integer(ge=1, le=4096), "D scattering directions (the survey: > 50 for quality)")
+    resolution: int = param(32, Integer(ge=2, le=1024), "side of the scattering and direct-light textures")
+    azimuths: int = param(32, Integer(ge=2, le=256),
+                          "K of the horizon map used for the direct light's self-shadowing")
 
 
 def sphere_directions(count: int) -> torch.Tensor:
@@ -136,21 +133,6 @@ def _surface_normal(hf, geometric: torch.Tensor, shading: torch.Tensor) -> torch
     return shading if hf.kind == "bump" else geometric
 
 
-def _gather(table: torch.Tensor, uv: torch.Tensor, channel: torch.Tensor) -> torch.Tensor:
-    """Bilinear (clamp to edge) lookup of ``table`` ``[R, R, D, 3]`` at ``uv`` ``[M, 2]`` in channel
-    ``[M]`` -> ``[M, 3]``."""
-    res = table.shape[0]
-    x = uv[:, 0] * res - 0.5
-    y = uv[:, 1] * res - 0.5
-    x0, y0 = torch.floor(x), torch.floor(y)
-    fx, fy = (x - x0)[:, None].to(table.dtype), (y - y0)[:, None].to(table.dtype)
-    x0, y0 = x0.long(), y0.long()
-    x1, y1 = (x0 + 1).clamp(0, res - 1), (y0 + 1).clamp(0, res - 1)
-    x0, y0 = x0.clamp(0, res - 1), y0.clamp(0, res - 1)
-    return ((1 - fy) * ((1 - fx) * table[y0, x0, channel] + fx * table[y0, x1, channel])
-            + fy * ((1 - fx) * table[y1, x0, channel] + fx * table[y1, x1, channel]))
-
-
 @register("heightfield_interreflection")
 class HeightfieldInterreflection(Technique):
     survey = "§6.4.3 [25]"
@@ -161,6 +143,9 @@ class HeightfieldInterreflection(Technique):
     knob = "directions"
     reads = frozenset({"geometry", "materials"})
     needs = ("position", "geometric_normal", "shading_normal", "tangent", "view", "uv")
+    probes = ("heightfield_bounce",)
+    unsupported = ("heightfield_grazing", "diffuse_corner", "heightfield_sky")
+    extremes = ({"directions": 1, "resolution": 2, "azimuths": 2}, {"directions": 32, "resolution": 8, "azimuths": 8})
 
     def supports(self, scene) -> str | None:
         reason = support_reason(scene)
@@ -201,26 +186,24 @@ class HeightfieldInterreflection(Technique):
         ns, tan = rep(sp.shading_normal), rep(sp.tangent)
         ng = rep(_surface_normal(hf, sp.geometric_normal, sp.shading_normal))
         frame = shading_frame(ns, ng, tan, wo)
-        wo_l = frame.to_local(wo)
         mat = scene.objects[hf.obj].material
         model = brdf_module.get(mat.model)
         params = mat.params_at(rep(sp.uv) if mat.is_textured else None, t_count * d_count, F64)
-        facing = front_facing(ng, wo)
-        ld = torch.zeros(t_count * d_count, 3, dtype=F64)
         table = state[f"horizon_{hf.obj}"]
-        for light in delta_lights(scene):
-            wi, irradiance, _ = incident(light, sp.position)                 # [T, 3]
-            phi, s = light_local(hf, wi)
-            vis = horizon_visibility(table, uv, phi, s)                       # [T]
-            wi_r = rep(wi)
-            ok = lit_side(frame, ng, wi_r) & facing
-            f = model.eval(frame.to_local(wi_r), wo_l, params)
-            ld += torch.where(ok[:, None], f * rep(irradiance) * rep(vis)[:, None], 0.0)
+
+        def visibility(i, wi, dist):
+            # the horizon map at the T texels (wi is the same for each texel's D copies), then copied
+            wi_t = wi.reshape(t_count, d_count, 3)[:, 0]
+            phi, s = light_local(hf, wi_t)
+            return rep(horizon_visibility(table, uv, phi, s))                  # [T D]
+
+        ld = light_loop(scene, rep(sp.position), frame, ng, wo,
+                        lambda wi_l, wo_l, lit: model.eval(wi_l, wo_l, params), visibility, F64)
         ld = ld.reshape(res, res, d_count, 3)
         hit_uv = state[f"hit_uv_{hf.obj}"].reshape(-1, 2)
         hit = state[f"hit_{hf.obj}"].reshape(-1)
         channel = torch.arange(d_count).repeat(t_count)
-        lin = _gather(ld, hit_uv, channel) * hit[:, None].to(F64)
+        lin = bilinear(ld, hit_uv, channel) * hit[:, None].to(F64)
         return lin.reshape(res, res, d_count, 3).to(dtype)
 
     def shade(self, gbuffer, scene, state):
@@ -241,7 +224,7 @@ class HeightfieldInterreflection(Technique):
             lin = self.incident_table(scene, hf, state, dtype)                 # [R, R, D, 3]
             uv = px.uv[sel].to(F64)
             channel = torch.arange(d_count).repeat(m)
-            lin_px = _gather(lin, uv.repeat_interleave(d_count, 0), channel)   # [m D, 3]
+            lin_px = bilinear(lin, uv.repeat_interleave(d_count, 0), channel)  # [m D, 3]
             world = state["dirs"] @ hf.L.T
             world = (world / world.norm(dim=-1, keepdim=True)).to(dtype)       # [D, 3]
             rep = lambda x: x[:, None].expand(m, d_count, *x.shape[1:]).reshape(-1, *x.shape[1:])

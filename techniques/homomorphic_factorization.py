@@ -43,9 +43,11 @@ import numpy as np
 import torch
 
 from shadelab import brdf as brdf_module
+from shadelab.schema import Integer
 
 from . import _factor as fx
-from .registry import Technique, register
+from .common import distinct_materials
+from .registry import Technique, param, register
 
 
 #: Weight of [51]'s smoothness rows, relative to sqrt(samples per texel).
@@ -53,14 +55,8 @@ REGULARIZATION = 0.5
 
 
 @dataclasses.dataclass(frozen=True)
-class HomomorphicParams:
-    resolution: int = 32
-
-    def validate(self) -> None:
-        if (not isinstance(self.resolution, int) or isinstance(self.resolution, bool)
-                or not 2 <= self.resolution <= 128):
-            raise ValueError(f"homomorphic_factorization: resolution must be an integer in [2, 128], "
-                             f"got {self.resolution!r}")
+class Params:
+    resolution: int = param(32, Integer(ge=2, le=128), "parabolic-map texels per side of each factor")
 
 
 def _uniform_hemisphere(u: torch.Tensor) -> torch.Tensor:
@@ -162,10 +158,14 @@ class HomomorphicFactorization(Technique):
     description = ("homomorphic factorisation f ~ p(wi) q(wh) p(wo) (p q r if not reciprocal), fitted by sparse "
                    "least squares in log space, factors in parabolic maps (McCool, Ang & Ahmad 2001)")
     capabilities = frozenset({"isotropic", "anisotropic", "dynamic_lighting"})
-    Params = HomomorphicParams
+    Params = Params
     knob = "resolution"
     reads = frozenset({"materials"})
     needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+    probes = ("ward_torus", "cook_torrance_spheres")
+    unsupported = ("shift_variant_textured", "cook_torrance_textured", "mirror_sphere_point", "lambert_sphere_studio",
+                   "unlit_teapot")
+    extremes = ({"resolution": 2}, {"resolution": 16})
 
     def supports(self, scene) -> str | None:
         return fx.homogeneous_reason(scene) or fx.lights_reason(scene)
@@ -174,11 +174,9 @@ class HomomorphicFactorization(Technique):
         """``{"material_index": [object -> i], "factors_i": [F, R, R, 3] float32 (F = 2: p, q; 3: p, q, r),
         "fit_relerr_i", "log_rms_i", "reciprocal_i"}``."""
         res = self.params.resolution
-        keys = fx.material_models(scene)
-        index = {k: i for i, (k, _) in enumerate(keys)}
-        state: dict = {"material_index": [index[fx.material_key(o.material)] for o in scene.objects],
-                       "resolution": res}
-        for i, (_, mat) in enumerate(keys):
+        materials, index = distinct_materials(scene)
+        state: dict = {"material_index": index, "resolution": res}
+        for i, mat in enumerate(materials):
             rec = is_reciprocal(mat)
             tables, diag = fit(mat, res, rec)
             state[f"factors_{i}"] = torch.stack(tables).to(torch.float32)

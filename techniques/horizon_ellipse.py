@@ -9,7 +9,7 @@ shaded with the exact BRDF of the scene (techniques/common.direct_delta and the 
 this visibility.
 
 Precompute (geometry and materials only; never lights, so moving a light reuses it): per texel of an
-``R x R`` texture (``resolution``, the knob) of each height field (techniques/_heightfield.py), the
+``R x R`` texture (``resolution``, the knob) of each height field (techniques/_horizon.py), the
 horizon elevation e_k at ``fit_azimuths`` azimuths phi_k (marched as horizon_map does); the boundary of
 the visible cone, projected orthographically onto the tangent (base) plane, is the closed curve of
 points cos(max(e_k, 0)) (cos phi_k, sin phi_k) (a horizon below the base plane is clamped to it: the
@@ -31,24 +31,22 @@ from dataclasses import dataclass
 
 import torch
 
-from ._heightfield import (F64, bilinear, check_int, check_precision, height_fields, light_local,
-                           march_horizons, quantize, support_reason, texel_uv)
+from shadelab.brdf.texture import PRECISIONS
+from shadelab.schema import Integer, String
+
+from ._horizon import (F64, bilinear, height_fields, light_local, march_horizons, stored, support_reason,
+                       texel_uv, visibility_fn)
 from .common import direct_delta
-from .registry import Technique, register
+from .registry import Technique, param, register
 
 COEFFICIENTS = 5
 
 
 @dataclass(frozen=True)
 class Params:
-    resolution: int = 64        # ellipse texture side (texels)
-    fit_azimuths: int = 32      # horizon samples the ellipse is fitted to, per texel
-    precision: str = "8bit"     # storage of the 5 conic coefficients: 8bit, fp16, fp32
-
-    def validate(self) -> None:
-        check_int("resolution", self.resolution, 2, 4096)
-        check_int("fit_azimuths", self.fit_azimuths, 5, 1024)
-        check_precision("precision", self.precision)
+    resolution: int = param(64, Integer(ge=2, le=4096), "ellipse texture side (texels)")
+    fit_azimuths: int = param(32, Integer(ge=5, le=1024), "horizon samples the ellipse is fitted to, per texel")
+    precision: str = param("8bit", String(PRECISIONS), "storage of the 5 conic coefficients")
 
 
 def fit_ellipses(elev: torch.Tensor, phis: torch.Tensor) -> torch.Tensor:
@@ -78,6 +76,11 @@ class HorizonEllipse(Technique):
     knob = "resolution"
     reads = frozenset({"geometry", "materials"})
     needs = ("position", "geometric_normal", "shading_normal", "tangent", "view", "uv")
+    probes = ("heightfield_grazing", "bump_plane")
+    unsupported = ("blinn_phong_teapot", "heightfield_sky")
+    extremes = ({"resolution": 2, "fit_azimuths": 5, "precision": "8bit"},
+                {"resolution": 4, "fit_azimuths": 64, "precision": "fp16"},
+                {"resolution": 8, "fit_azimuths": 5, "precision": "fp32"})
 
     def supports(self, scene) -> str | None:
         return support_reason(scene)
@@ -91,30 +94,19 @@ class HorizonEllipse(Technique):
             uv = texel_uv(p.resolution).reshape(-1, 2)
             coef = fit_ellipses(march_horizons(hf, uv, phis), phis)
             lo, hi = coef.min(0).values, coef.max(0).values
-            stored = quantize(coef, p.precision, lo, hi)
             out["objects"].append(hf.obj)
-            out[f"ellipse_{hf.obj}"] = stored.reshape(p.resolution, p.resolution, COEFFICIENTS)
+            table = stored(coef, p.precision, lo, hi)
+            out[f"ellipse_{hf.obj}"] = table.reshape(p.resolution, p.resolution, COEFFICIENTS)
         return out
 
     def visibility_fn(self, gb, scene, state):
         """``visibility(light_index, wi [N, 3], dist [N]) -> [N]`` (for direct_delta)."""
-        px = gb.pixels()
-        hfs = {hf.obj: hf for hf in height_fields(scene)}
-        sels = [(k, px.instance == k) for k in state["objects"] if k in hfs]
-        uv = px.uv.to(F64)
-
-        def visibility(i, wi, dist):
-            vis = torch.ones(px.count, dtype=gb.dtype)
-            for k, sel in sels:
-                if not bool(sel.any()):
-                    continue
-                phi, s = light_local(hfs[k], wi[sel])
-                r = torch.sqrt((1.0 - s * s).clamp_min(0.0))
-                coef = bilinear(state[f"ellipse_{k}"], uv[sel])
-                inside = conic(coef, r * torch.cos(phi), r * torch.sin(phi)) < 1.0
-                vis[sel] = (inside & (s > 0)).to(gb.dtype)
-            return vis
-        return visibility
+        def test(k, hf, uv, wi):
+            phi, s = light_local(hf, wi)
+            r = torch.sqrt((1.0 - s * s).clamp_min(0.0))
+            coef = bilinear(state[f"ellipse_{k}"], uv)
+            return (conic(coef, r * torch.cos(phi), r * torch.sin(phi)) < 1.0) & (s > 0)
+        return visibility_fn(gb, scene, state, test)
 
     def shade(self, gbuffer, scene, state):
         """[B, H, W, 3] radiance in the G-buffer's dtype: exact BRDF x ellipse visibility."""

@@ -8,7 +8,7 @@ Eq. 8 (point and directional lights) with the exact BRDF of the scene (technique
 the hemisphere rule of shadelab/brdf/shading.py) times this visibility.
 
 Precompute (reads geometry and materials only, never lights: dynamic lighting): the height field of
-every ``heightfield`` object (its own mesh grid) or height-mapped ``plane`` (techniques/_heightfield.py);
+every ``heightfield`` object (its own mesh grid) or height-mapped ``plane`` (techniques/_horizon.py);
 for each texel of an ``R x R`` texture (``resolution``) and each of K = ``azimuths`` directions
 phi_k = 2 pi k / K in the (u, v) plane, the horizon elevation: the steepest elevation to any height-field
 sample along that azimuth (marched every half grid cell to the edge of the square). Stored as
@@ -33,21 +33,19 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 
-from ._heightfield import check_int, check_precision, horizon_tables, horizon_visibility_fn, support_reason
+from shadelab.brdf.texture import PRECISIONS
+from shadelab.schema import Integer, String
+
+from ._horizon import horizon_tables, horizon_visibility_fn, support_reason
 from .common import direct_delta
-from .registry import Technique, register
+from .registry import Technique, param, register
 
 
 @dataclass(frozen=True)
 class Params:
-    azimuths: int = 16          # K horizon directions per texel
-    resolution: int = 64        # horizon texture side (texels)
-    precision: str = "8bit"     # storage of sin(horizon): 8bit, fp16, fp32
-
-    def validate(self) -> None:
-        check_int("azimuths", self.azimuths, 2, 256)
-        check_int("resolution", self.resolution, 2, 4096)
-        check_precision("precision", self.precision)
+    azimuths: int = param(16, Integer(ge=2, le=256), "K horizon directions per texel")
+    resolution: int = param(64, Integer(ge=2, le=4096), "horizon texture side (texels)")
+    precision: str = param("8bit", String(PRECISIONS), "storage of sin(horizon)")
 
 
 @register("horizon_map")
@@ -60,6 +58,11 @@ class HorizonMap(Technique):
     knob = "azimuths"
     reads = frozenset({"geometry", "materials"})
     needs = ("position", "geometric_normal", "shading_normal", "tangent", "view", "uv")
+    probes = ("heightfield_grazing", "bump_plane")
+    unsupported = ("blinn_phong_teapot", "heightfield_sky")
+    extremes = ({"azimuths": 2, "resolution": 2, "precision": "8bit"},
+                {"azimuths": 32, "resolution": 4, "precision": "fp16"},
+                {"azimuths": 8, "resolution": 8, "precision": "fp32"})
 
     def supports(self, scene) -> str | None:
         return support_reason(scene)

@@ -31,13 +31,13 @@ Choices (all numerical, as the survey's "numerical approximation"):
   split off exactly as f_r(params) - f_r(params with k_d = 0) and rendered with an irradiance map
   (its lobe is the clamped cosine about n, where n.l stays inside the integral: exact up to the
   map's resolution). Only the rest is fitted with lobes about r.
-* Prefiltering: :mod:`techniques._prefilter` (group envspec), with the fitted lobes as tabulated
+* Prefiltering: :mod:`techniques._envspec` (group envspec), with the fitted lobes as tabulated
   kernels (:func:`techniques._envfit.table_kernel`): the sum runs over its solid-angle-correct
   downsampled source with texels small against the lobe, restricted to the lobe's support; a
   coloured lobe (Schlick F with a coloured f0) is prefiltered per channel. Maps in
   ``parameterization`` (default ``paraboloid``, Heidrich-Seidel [28], the parabolic maps of the
   Saarbruecken/Waterloo implementations; ``latlong``, ``cube`` and ``sphere`` also served) at
-  ``resolution``, bilinear lookups (_prefilter.lookup).
+  ``resolution``, bilinear lookups (_envspec.lookup).
 * What stays an approximation: radial symmetry (p's error), separability (2D), the cosine moved out
   as (n.r) for every lobe (also light from below the horizon reaches a lobe that straddles it), the
   maps' resolution, linear interpolation between slices. No self-shadowing (Figure 11: isotropic
@@ -50,7 +50,6 @@ c_x = c_y in every lobe; one environment light and no other light.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 
@@ -58,11 +57,13 @@ import torch
 
 from shadelab import brdf as brdf_module
 from shadelab.brdf.shading import front_facing
+from shadelab.errors import ConfigError
+from shadelab.schema import Integer, String
 
 from . import _envfit as EF
-from . import _prefilter as PF
-from .common import pixel_frame
-from .registry import Technique, register
+from . import _envspec as PF
+from .common import environment_of, environment_reason, material_key, pixel_frame
+from .registry import Technique, param, register
 
 SUPPORTED = ("lambert", "phong", "phong_fresnel", "modified_phong", "blinn_phong", "cook_torrance", "ward",
              "lafortune")
@@ -73,39 +74,21 @@ AZIMUTHS = 64
 
 @dataclass(frozen=True)
 class Params:
-    """``variant``: "3d" (Eq. 26) or "2d" (Eq. 27-28); ``lobes``: K lobes of the 2D fit (3d: 1 only,
-    its per-slice lobe is already the least-squares radial optimum); ``resolution``: map resolution
-    (_prefilter's R); ``parameterization``: latlong, cube, sphere, paraboloid (or _prefilter's aliases); ``slices``: view
-    elevation nodes (the 3D map's third axis, and the 2D fit's F tabulation); ``target``: "brdf" fits
-    p to f_r (Eq. 24 as the survey writes it), "brdf_cos" to f_r (n.l) (an option beyond the
-    survey: the lobe fitted is f_r (n.l) itself, and no (n.r) multiplies the lookup)."""
-
-    variant: str = "3d"
-    lobes: int = 1
-    resolution: int = 32
-    parameterization: str = "paraboloid"
-    slices: int = 8
-    target: str = "brdf"
+    variant: str = param("3d", String(("2d", "3d")), "3d (Eq. 26) or 2d (Eq. 27-28)")
+    lobes: int = param(1, Integer(ge=1, le=8), "K lobes of the 2d fit (3d: 1, its per-slice lobe is already "
+                                               "the least-squares radial optimum)")
+    resolution: int = param(32, Integer(ge=4, le=1024), "map resolution (_envspec's R)")
+    parameterization: str = param("paraboloid", PF.PARAMETERIZATION, "map layout: latlong, cube, sphere, paraboloid")
+    slices: int = param(8, Integer(ge=2, le=256), "view elevation nodes (the 3d map's third axis, the 2d fit's "
+                                                  "F tabulation)")
+    target: str = param("brdf", String(("brdf", "brdf_cos")),
+                        "brdf fits p to f_r (Eq. 24); brdf_cos to f_r (n.l), no (n.r) at the lookup "
+                        "(beyond the survey)")
 
     def validate(self) -> None:
-        if self.variant not in ("2d", "3d"):
-            raise ValueError(f"variant: expected '2d' or '3d', got {self.variant!r}")
-        if not isinstance(self.lobes, int) or self.lobes < 1 or self.lobes > 8:
-            raise ValueError(f"lobes: expected an integer in 1..8, got {self.lobes!r}")
         if self.variant == "3d" and self.lobes != 1:
-            raise ValueError("lobes: the 3d variant has one lobe per slice (already the least-squares "
-                             f"radial optimum); got {self.lobes}")
-        if not isinstance(self.resolution, int) or not 4 <= self.resolution <= 1024:
-            raise ValueError(f"resolution: expected an integer in 4..1024, got {self.resolution!r}")
-        try:
-            PF.canonical(self.parameterization)
-        except ValueError:
-            raise ValueError(f"parameterization: expected one of {', '.join(PF.PARAMETERIZATIONS)}, "
-                             f"got {self.parameterization!r}")
-        if self.target not in ("brdf", "brdf_cos"):
-            raise ValueError(f"target: expected 'brdf' or 'brdf_cos', got {self.target!r}")
-        if not isinstance(self.slices, int) or not 2 <= self.slices <= 256:
-            raise ValueError(f"slices: expected an integer in 2..256, got {self.slices!r}")
+            raise ConfigError("lobes", "the 3d variant has one lobe per slice (already the least-squares "
+                              f"radial optimum); got {self.lobes}")
 
 
 def _material_reason(mat) -> str | None:
@@ -174,9 +157,17 @@ class KautzMcCoolIso(Technique):
     knob = "resolution"
     reads = frozenset({"materials", "lights"})
     needs = ("geometric_normal", "shading_normal", "tangent", "view")
+    probes = ("phong_sphere_studio", "lambert_sphere_studio")
+    unsupported = ("ward_sphere_sky", "banks_torus_studio", "lafortune_aniso_studio", "cook_torrance_spheres",
+                   "lambert_sphere_studio_point")
+    extremes = ({"resolution": 4, "slices": 2},
+                {"variant": "2d", "lobes": 1, "resolution": 4, "slices": 2, "target": "brdf_cos",
+                 "parameterization": "latlong"},
+                {"variant": "2d", "lobes": 8, "resolution": 4, "slices": 2})
+    invalid = ({"variant": "3d", "lobes": 2},)                    # one lobe per slice in 3d
 
     def supports(self, scene) -> str | None:
-        reason = EF.env_only_reason(scene)
+        reason = environment_reason(scene, alone=True)
         if reason:
             return reason
         for obj in scene.objects:
@@ -190,13 +181,13 @@ class KautzMcCoolIso(Technique):
         [S, 3], "M": [..., S*3] (3d) or [..., K*3] (2d) world-frame maps (float32), "F": [K, 3, S] (2d),
         "fit_error": [3]}}, "param", "variant", "slices"}``."""
         p = self.params
-        env = EF.environment_of(scene)
+        env = environment_of(scene)
         param, res = p.parameterization, p.resolution
         irr = PF.prefilter_map(env, param, res, PF.cosine_kernel(), dtype=torch.float32)
         objects, done, sources = {}, {}, {}
         floor = PF.texel_angle(param, res)
         for k, obj in enumerate(scene.objects):
-            key = json.dumps(obj.spec["material"], sort_keys=True, default=str)
+            key = material_key(obj.material)
             if key in done:
                 objects[str(k)] = done[key]
                 continue

@@ -38,30 +38,16 @@ from dataclasses import dataclass
 import torch
 
 from shadelab.brdf import schlick
-from shadelab.lighting.lights import incident
-from shadelab.brdf.shading import lit_side
-from shadelab.brdf.texture import CheckerTexture, ConstantTexture, ImageTexture
+from shadelab.brdf.texture import PRECISIONS, value_range
+from shadelab.schema import Integer, String
 
 from . import _tables as T
-from .common import delta_light_reason, delta_lights, model_reason, object_groups, pixel_frame
-from .registry import Technique, register
+from .common import delta_light_reason, model_reason, object_groups, shade_delta
+from .registry import Technique, param, register
 
 MODELS = ("ashikhmin_shirley", "ward", "lafortune", "lambert")
 LOG_MAX = 40.0      # x^e is capped at e^40, the cap of shadelab.brdf.lafortune's lobes
 Y_MAX = 40.0        # exp(-y) beyond 40 (4e-18) is clamped to the edge texel
-
-
-def _range(v) -> tuple[float, float]:
-    """(min, max) of a material parameter: a constant tensor or a texture."""
-    if isinstance(v, torch.Tensor):
-        return float(v.min()), float(v.max())
-    if isinstance(v, ImageTexture):
-        return float(v.image.min()), float(v.image.max())
-    if isinstance(v, CheckerTexture):
-        return min(float(v.a.min()), float(v.b.min())), max(float(v.a.max()), float(v.b.max()))
-    if isinstance(v, ConstantTexture):
-        return float(v.value.min()), float(v.value.max())
-    raise TypeError(f"cannot bound a parameter of type {type(v).__name__}")
 
 
 def table_ranges(scene) -> dict:
@@ -74,14 +60,14 @@ def table_ranges(scene) -> dict:
         if m.model == "ashikhmin_shirley":
             lo, hi = out.get("as", (math.inf, -math.inf))
             for name in ("nu", "nv"):
-                a, b = _range(m.params[name]) if name in m.params else (100.0, 100.0)
+                a, b = value_range(m.params[name]) if name in m.params else (100.0, 100.0)
                 lo, hi = min(lo, a), max(hi, b)
             out["as"] = (lo, hi)
         elif m.model == "lafortune" and m.lobes:
             lo, hi, xm = out.get("laf", (math.inf, -math.inf, 1.0))
             for lobe in m.lobes:
-                a, b = _range(lobe["n"])
-                cl, ch = _range(lobe["c"])
+                a, b = value_range(lobe["n"])
+                cl, ch = value_range(lobe["c"])
                 lo, hi, xm = min(lo, a), max(hi, b), max(xm, abs(cl), abs(ch))
             out["laf"] = (lo, hi, xm * (1.0 + 1e-6))
     return out
@@ -170,6 +156,12 @@ def _lafortune(tables, wi, wo, P):
 _KERNELS = {"ashikhmin_shirley": _ashikhmin_shirley, "ward": _ward, "lafortune": _lafortune}
 
 
+@dataclass(frozen=True)
+class Params:
+    resolution: int = param(256, Integer(ge=2, le=1 << 14), "texels of each table (exp(-y); the pow tables per axis)")
+    precision: str = param("fp32", String(PRECISIONS), "table storage (fp16 and 8bit range-scaled)")
+
+
 @register("kautz_seidel_sv")
 class KautzSeidelSV(Technique):
     survey = "§6.3.2 [37]"
@@ -179,15 +171,12 @@ class KautzSeidelSV(Technique):
     knob = "resolution"
     reads = frozenset({"materials"})
     needs = ("position", "geometric_normal", "shading_normal", "tangent", "view", "uv")
+    probes = ("shift_variant_textured", "ward_torus")
+    unsupported = ("cook_torrance_spheres", "lambert_sphere_studio")
+    extremes = ({"resolution": 2, "precision": "8bit"}, {"resolution": 2, "precision": "fp16"},
+                {"resolution": 256, "precision": "fp32"})
 
-    @dataclass(frozen=True)
-    class Params:
-        resolution: int = 256         # texels of each 1D table (-log x and exp(-y))
-        precision: str = "float32"    # float32 | fp16 | 8bit (range-scaled)
-
-        def validate(self) -> None:
-            T.check_resolution("resolution", self.resolution)
-            T.check_precision("precision", self.precision)
+    Params = Params
 
     def supports(self, scene) -> str | None:
         return model_reason(scene, MODELS, 'ashikhmin_shirley, ward or lafortune') or delta_light_reason(scene)
@@ -200,23 +189,20 @@ class KautzSeidelSV(Technique):
         """Radiance ``[B, H, W, 3]`` in the G-buffer's dtype; world ``[N, 3]`` directions, local per pixel."""
         px = gbuffer.pixels()
         dtype = gbuffer.dtype
-        frame = pixel_frame(px)
-        wo_l = frame.to_local(px.view)
         groups = object_groups(scene, px, dtype)
         tables = state["tables"]
-        total = torch.zeros(px.count, 3, dtype=dtype)
-        for light in delta_lights(scene):
-            wi, irradiance, _ = incident(light, px.position)
-            wi_l = frame.to_local(wi)
-            ok = lit_side(frame, px.geometric_normal, wi) & (wo_l[:, 2] > 0) & (wi_l[:, 2] > 0)
+
+        def term(wi_l, wo_l, lit):
+            # unlit lanes (their values are discarded) evaluate at the normal, where the kernels are finite
             f = torch.zeros(px.count, 3, dtype=dtype)
             for sel, model, params in groups:
-                wi_s = torch.where(ok[sel, None], wi_l[sel], torch.tensor([0.0, 0.0, 1.0], dtype=dtype))
-                wo_s = torch.where(ok[sel, None], wo_l[sel], torch.tensor([0.0, 0.0, 1.0], dtype=dtype))
+                wi_s = torch.where(lit[sel, None], wi_l[sel], torch.tensor([0.0, 0.0, 1.0], dtype=dtype))
+                wo_s = torch.where(lit[sel, None], wo_l[sel], torch.tensor([0.0, 0.0, 1.0], dtype=dtype))
                 if model.key == "lambert":
                     f[sel] = model.eval(wi_s, wo_s, params)
                     continue
                 P = model.prepare(params, wo_s)
                 f[sel] = _KERNELS[model.key](tables, wi_s, wo_s, P)
-            total += torch.where(ok[:, None], f * irradiance.to(dtype), 0.0)
-        return px.scatter(total)
+            return f
+
+        return px.scatter(shade_delta(gbuffer, scene, term))

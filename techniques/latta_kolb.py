@@ -44,38 +44,25 @@ import dataclasses
 import numpy as np
 import torch
 
+from shadelab.brdf import texture
 from shadelab.lighting.envmap import cube_lookup
+from shadelab.schema import Boolean, Integer, Number, OneOf, Vector
 
 from . import _envview as ev
-from .common import pixel_frame
-from .registry import Technique, register
+from .common import distinct_materials, environment_of, pixel_frame
+from .registry import Technique, param, register
 
 F64 = torch.float64
 
 
 @dataclasses.dataclass(frozen=True)
-class LattaKolbParams:
-    resolution: int = 16            # cube-map face side of each factor
-    views: int = 162                # geodesic views of the input 4D map
-    samples: int = 24               # sphere-map side of each input view
-    grid: tuple = (128, 64)         # prefilter quadrature grid (width, height)
-    smoothness: float = 0.05        # weight of the texel-difference regulariser
-    elevation_factor: bool = False  # a 4th, 1D factor T(n . v) (not in [44]; see the module docstring)
-
-    def validate(self) -> None:
-        if not (isinstance(self.resolution, int) and 1 <= self.resolution <= 512):
-            raise ValueError(f"resolution: expected an integer in [1, 512], got {self.resolution!r}")
-        if int(self.views) not in ev.GEODESIC_COUNTS:
-            raise ValueError(f"views: expected one of {ev.GEODESIC_COUNTS} (geodesic sphere), got {self.views}")
-        if not (isinstance(self.samples, int) and 2 <= self.samples <= 512):
-            raise ValueError(f"samples: expected an integer in [2, 512], got {self.samples!r}")
-        g = tuple(self.grid)
-        if len(g) != 2 or any((not isinstance(x, int)) or x < 2 for x in g):
-            raise ValueError(f"grid: expected [width, height] integers >= 2, got {self.grid!r}")
-        if not (float(self.smoothness) > 0.0 and np.isfinite(float(self.smoothness))):
-            raise ValueError(f"smoothness: expected a finite value > 0, got {self.smoothness!r}")
-        if not isinstance(self.elevation_factor, bool):
-            raise ValueError(f"elevation_factor: expected true or false, got {self.elevation_factor!r}")
+class Params:
+    resolution: int = param(16, Integer(ge=1, le=512), "cube-map face side of each factor")
+    views: int = param(162, OneOf(ev.GEODESIC_COUNTS), "geodesic views of the input 4D map")
+    samples: int = param(24, Integer(ge=2, le=512), "sphere-map side of each input view")
+    grid: tuple = param((128, 64), Vector(2, Integer(ge=2)), "prefilter quadrature grid [width, height]")
+    smoothness: float = param(0.05, Number(gt=0.0), "weight of the texel-difference regulariser")
+    elevation_factor: bool = param(False, Boolean(), "a 4th, 1D factor T(n . v) (not in [44]; module docstring)")
 
 
 def _face_differences(r: int) -> np.ndarray:
@@ -90,16 +77,18 @@ def _face_differences(r: int) -> np.ndarray:
 def linear_taps(c: torch.Tensor, m: int) -> tuple[torch.Tensor, torch.Tensor]:
     """Linear interpolation over [0, 1] (clamped) in a 1D texture of m >= 2 texels at its ends and
     evenly between: ``(index [N, 2], weights [N, 2])``."""
-    x = c.to(F64).clamp(0.0, 1.0) * (m - 1)
-    i0 = torch.floor(x).long().clamp(max=m - 2)
-    w = x - i0
-    return torch.stack([i0, i0 + 1], 1), torch.stack([1 - w, w], 1)
+    i0, i1, w = texture.taps_1d(_t_coordinate(c, m), m)
+    return torch.stack([i0, i1], 1), torch.stack([1 - w, w], 1)
+
+
+def _t_coordinate(c: torch.Tensor, m: int) -> torch.Tensor:
+    """The continuous texel index of n . v values ``c`` in T's texture (texels at 0, 1 and evenly between)."""
+    return c.to(F64).clamp(0.0, 1.0) * (m - 1)
 
 
 def lookup_t(t: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
     """``T [Rt, 3]`` at n . v values ``c [N]`` -> ``[N, 3]``."""
-    i, w = linear_taps(c, t.shape[0])
-    return (t.to(F64)[i] * w[..., None]).sum(1)
+    return texture.sample_1d(t, _t_coordinate(c, t.shape[0]))
 
 
 def factorize(samples_v: torch.Tensor, samples_n: torch.Tensor, values: torch.Tensor, resolution: int,
@@ -185,10 +174,16 @@ class LattaKolb(Technique):
     description = ("homomorphic factorisation of Eq. 29's 4D environment map into P(n) Q(r) S(v), three "
                    "cube-map factors looked up bilinearly and multiplied (static light)")
     capabilities = frozenset({"isotropic"})
-    Params = LattaKolbParams
+    Params = Params
     knob = "resolution"
     reads = frozenset({"materials", "lights"})
     needs = ("geometric_normal", "shading_normal", "tangent", "view")
+    probes = ("glossy_teapot_sky", "lambert_sphere_studio")
+    unsupported = ("ward_sphere_sky", "mirror_sphere_sky", "diffuse_corner", "lambert_sphere_studio_point")
+    extremes = ({"resolution": 1, "views": 12, "samples": 2, "grid": (16, 8)},
+                {"resolution": 4, "views": 42, "samples": 8, "grid": (16, 8), "smoothness": 100.0,
+                 "elevation_factor": True},
+                {"resolution": 2, "views": 12, "samples": 4, "grid": (16, 8), "smoothness": 1e-6})
 
     def supports(self, scene) -> str | None:
         return ev.envview_support(scene)
@@ -197,16 +192,13 @@ class LattaKolb(Technique):
         """Factors ``P, Q, S [O, 6, R, R, 3]``, ``T [O, Rt, 3]`` float64 per object, fit errors ``[O]``."""
         p = self.params
         views, _ = ev.geodesic_sphere(int(p.views))
-        env = ev.scene_envmap(scene)
-        done: dict[str, dict] = {}
-        per = []
-        for obj in scene.objects:
-            key = repr(obj.material.spec) if obj.material.spec else repr(id(obj.material))
-            if key not in done:
-                table = ev.tabulate(obj.material, env, views, int(p.samples), tuple(p.grid))
-                sv, sn, vals = input_samples(views, table)
-                done[key] = factorize(sv, sn, vals, int(p.resolution), float(p.smoothness), bool(p.elevation_factor))
-            per.append(done[key])
+        env = environment_of(scene)
+        materials, index = distinct_materials(scene)
+        fits = []
+        for mat in materials:
+            sv, sn, vals = input_samples(views, ev.tabulate(mat, env, views, int(p.samples), tuple(p.grid)))
+            fits.append(factorize(sv, sn, vals, int(p.resolution), float(p.smoothness), bool(p.elevation_factor)))
+        per = [fits[i] for i in index]
         return {"P": torch.stack([f["P"] for f in per]), "Q": torch.stack([f["Q"] for f in per]),
                 "S": torch.stack([f["S"] for f in per]), "T": torch.stack([f["T"] for f in per]),
                 "fit_relmse": torch.tensor([f["fit_relmse"] for f in per], dtype=F64),

@@ -13,7 +13,7 @@ largest lobe exponent of the scene's materials (textured exponents: the texture'
 or equal ends: that one exponent, the geometric mean for one level and different ends), and for each
 the normalised Phong-lobe map Q_N(a) = integral (N+1)/(2 pi) max(a.l, 0)^N L_in(l) dl over the lobe's
 hemisphere; plus the irradiance map E(n) for k_d (Eq. 18). Maps in ``parameterization`` (default
-``cube``) at ``resolution``, prefiltered by :mod:`techniques._prefilter` (downsampled copy, sums
+``cube``) at ``resolution``, prefiltered by :mod:`techniques._envspec` (downsampled copy, sums
 restricted to the lobe's support).
 
 Per frame, per pixel (batched; the hemisphere rule's frame; all levels read by one bilinear lookup):
@@ -43,32 +43,23 @@ from dataclasses import dataclass
 import torch
 
 from shadelab.brdf.shading import front_facing
+from shadelab.brdf.texture import value_range
+from shadelab.schema import Integer
 
-from . import _envlobe as EL
-from . import _prefilter as PF
-from .common import delta_lights, direct_delta, models_of, object_groups, pixel_frame
-from .registry import Technique, register
+from . import _envphong as EL
+from . import _envspec as PF
+from .common import (delta_lights, direct_delta, environment_of, environment_reason, models_of, object_groups,
+                     pixel_frame)
+from .registry import Technique, param, register
 
 _LOG_MAX = 40.0          # the lafortune model caps s^n (a.l)^n at e^40; the same cap here
 
 
 @dataclass(frozen=True)
 class Params:
-    """``levels``: prefiltered exponents (>= 1); ``resolution``: map size per side (>= 2);
-    ``parameterization``: ``latlong``, ``cube``, ``sphere``, ``paraboloid``."""
-
-    levels: int = 5
-    resolution: int = 32
-    parameterization: str = "cube"
-
-    def validate(self) -> None:
-        if isinstance(self.levels, bool) or not isinstance(self.levels, int) or self.levels < 1:
-            raise ValueError(f"levels: expected an integer >= 1, got {self.levels!r}")
-        if isinstance(self.resolution, bool) or not isinstance(self.resolution, int) or self.resolution < 2:
-            raise ValueError(f"resolution: expected an integer >= 2, got {self.resolution!r}")
-        if PF.ALIASES.get(self.parameterization, self.parameterization) not in PF.PARAMETERIZATIONS:
-            raise ValueError(f"parameterization: expected one of {', '.join(PF.PARAMETERIZATIONS)}, "
-                             f"got {self.parameterization!r}")
+    levels: int = param(5, Integer(ge=1), "prefiltered exponents")
+    resolution: int = param(32, Integer(ge=2), "map size per side")
+    parameterization: str = param("cube", PF.PARAMETERIZATION, "map layout: latlong, cube, sphere, paraboloid")
 
 
 def exponent_levels(lo: float, hi: float, levels: int) -> list[float]:
@@ -92,11 +83,15 @@ class McAllisterLafortuneEnv(Technique):
     knob = "levels"
     reads = frozenset({"materials", "lights"})
     needs = ("position", "geometric_normal", "shading_normal", "tangent", "view", "uv")
+    probes = ("lafortune_aniso_studio", "textured_lambert_sphere_studio")
+    unsupported = ("phong_spheres_sky", "diffuse_corner")
+    extremes = ({"levels": 1, "resolution": 2}, {"levels": 1, "resolution": 2, "parameterization": "latlong"},
+                {"levels": 8, "resolution": 4, "parameterization": "paraboloid"})
 
     def supports(self, scene) -> str | None:
-        envs = EL.environments(scene)
-        if len(envs) != 1:
-            return f"needs exactly one environment light; the scene has {len(envs)}"
+        reason = environment_reason(scene)
+        if reason:
+            return reason
         others = models_of(scene) - {"lafortune", "lambert"}
         if others:
             return f"needs lafortune (or lambert) materials; the scene has {', '.join(sorted(others))}"
@@ -107,14 +102,14 @@ class McAllisterLafortuneEnv(Technique):
         lo, hi = math.inf, -math.inf
         for o in scene.objects:
             for lobe in o.material.lobes:
-                a, b = EL.value_range(lobe["n"])
+                a, b = value_range(lobe["n"])
                 lo, hi = min(lo, a), max(hi, b)
         return None if lo > hi else (max(lo, 1e-3), max(hi, 1e-3))
 
     def precompute(self, scene) -> dict:
         """``{"parameterization", "resolution", "levels": [K] float64 exponents, "glossy": [*map, 3K]
         float64 (normalised lobe maps Q_N), "irradiance": [*map, 3] float64}`` (world frame)."""
-        env = EL.environment_of(scene)
+        env = environment_of(scene)
         param = PF.canonical(self.params.parameterization)
         rng = self.exponent_range(scene)
         levels = exponent_levels(*rng, self.params.levels) if rng else []

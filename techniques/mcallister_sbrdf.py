@@ -12,7 +12,7 @@ What is implemented, and the choices made:
   times its tiling; 64 texels for procedural textures; one texel for an untextured material). At every
   texel centre the scene's own material (any model but the delta ``mirror``, parameters from its
   textures) is sampled as f_r cos(theta_i) at a fixed set of 937 local (wi, wo) pairs
-  (:func:`techniques._sbrdf.fit_directions`: 10 views up to 70 degrees, per view 64 Fibonacci light
+  (:func:`techniques._bump.fit_directions`: 10 views up to 70 degrees, per view 64 Fibonacci light
   directions plus rings about the mirror direction), and k_d plus ``lobes`` Lafortune lobes (rho RGB,
   c = (c_x, c_y, c_z), n) are fitted by weighted non-linear least squares in torch, batched over the
   texels: colours by non-negative least squares inside (variable projection), axes and exponents by
@@ -38,28 +38,21 @@ import dataclasses
 import torch
 
 from shadelab import brdf as brdf_module
-from shadelab.lighting.lights import incident
-from shadelab.brdf.shading import lit_side
 from shadelab.brdf.texture import ImageTexture, Texture
+from shadelab.schema import Integer, Nullable
 
-from ._sbrdf import fit_directions, fit_lafortune, texel_centres
-from .common import delta_light_reason, delta_lights, pixel_frame
-from .registry import Technique, register
+from ._bump import fit_directions, fit_lafortune, texel_centres
+from .common import delta_light_reason, shade_delta
+from .registry import Technique, param, register
 
 PROCEDURAL_RESOLUTION = 64
 
 
 @dataclasses.dataclass(frozen=True)
-class SBRDFParams:
-    lobes: int = 2                    # Lafortune lobes per texel (1, 2, 3)
-    resolution: int | None = None     # SBRDF texels per side; None: the material's own
-
-    def validate(self) -> None:
-        if not isinstance(self.lobes, int) or isinstance(self.lobes, bool) or not 1 <= self.lobes <= 3:
-            raise ValueError(f"lobes must be 1, 2 or 3, got {self.lobes!r}")
-        if self.resolution is not None and (not isinstance(self.resolution, int) or isinstance(self.resolution, bool)
-                                            or not 1 <= self.resolution <= 4096):
-            raise ValueError(f"resolution must be None or an integer in [1, 4096], got {self.resolution!r}")
+class Params:
+    lobes: int = param(2, Integer(ge=1, le=3), "Lafortune lobes per texel")
+    resolution: int | None = param(None, Nullable(Integer(ge=1, le=4096)),
+                                   "SBRDF texels per side; null: the material's own")
 
 
 def _textures(material) -> list[Texture]:
@@ -103,7 +96,7 @@ def fit_object(material, resolution: int, lobes: int) -> dict:
     """The SBRDF textures of one material: ``kd`` ``[R, R, 3]``, ``rho``/``c`` ``[L, R, R, 3]``, ``n``
     ``[L, R, R, 1]`` (float32), and ``fit_error`` (mean loss over texels, per lobe count 1..L)."""
     wi, wo = fit_directions()
-    if resolution == 1 or not material.is_textured:
+    if not material.is_textured:
         uv, count, resolution = None, 1, 1
     else:
         uv = texel_centres(resolution, resolution)
@@ -128,10 +121,13 @@ class McAllisterSBRDF(Technique):
     description = ("McAllister et al.'s SBRDF: k_d and 1-3 Lafortune lobes fitted per texel to the scene's "
                    "own spatially varying material, stored as textures, looked up bilinearly per pixel")
     capabilities = frozenset({"certain_anisotropic", "shift_variant", "bump_mapping"})
-    Params = SBRDFParams
+    Params = Params
     knob = "lobes"
     reads = frozenset({"materials"})
     needs = ("position", "geometric_normal", "shading_normal", "tangent", "uv", "view")
+    probes = ("ward_torus", "sbrdf_sphere")
+    unsupported = ("mirror_sphere_point", "lambert_sphere_studio", "unlit_teapot")
+    extremes = ({"lobes": 1, "resolution": 1},)                  # (more lobes fit for tens of seconds)
 
     def supports(self, scene) -> str | None:
         for o in scene.objects:
@@ -163,19 +159,15 @@ class McAllisterSBRDF(Technique):
         """``[B, H, W, 3]`` radiance in gb's dtype, 0 on the background (no shadows)."""
         px = gbuffer.pixels()
         dtype = gbuffer.dtype
-        frame = pixel_frame(px)
-        wo_l = frame.to_local(px.view)
         model = brdf_module.get("lafortune")
         groups = []
         for k, sel in px.objects():
             groups.append((sel, self.lobe_params(state["objects"][str(k)], px.uv[sel], dtype)))
-        total = torch.zeros(px.count, 3, dtype=dtype)
-        for light in delta_lights(scene):
-            wi, irradiance, _ = incident(light, px.position)
-            ok = lit_side(frame, px.geometric_normal, wi)
-            wi_l = frame.to_local(wi)
-            f = torch.zeros_like(total)
+
+        def term(wi_l, wo_l, lit):
+            f = torch.zeros(px.count, 3, dtype=dtype)
             for sel, params in groups:
                 f[sel] = model.eval(wi_l[sel], wo_l[sel], params)
-            total += torch.where(ok[:, None], f * irradiance.to(dtype), 0.0)
-        return px.scatter(total)
+            return f
+
+        return px.scatter(shade_delta(gbuffer, scene, term))

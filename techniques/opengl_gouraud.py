@@ -36,6 +36,8 @@ class OpenGLGouraud(Technique):
     capabilities = frozenset({"certain_isotropic", "dynamic_lighting", "dynamic_objects"})
     reads = frozenset()
     needs = ("geometric_normal", "view")
+    probes = ("blinn_phong_teapot", "heightfield_grazing", "textured_blinn_phong")
+    unsupported = ("cook_torrance_spheres", "lambert_sphere_studio", "unlit_teapot")
 
     def supports(self, scene) -> str | None:
         return model_reason(scene, {"blinn_phong"}) or delta_light_reason(scene)

@@ -20,7 +20,9 @@ class PhongPerPixel(Technique):
     description = "Blinn-Phong evaluated per pixel with a local viewer (the exact per-pixel baseline)"
     capabilities = frozenset({"certain_isotropic", "dynamic_lighting", "dynamic_objects"})
     reads = frozenset()
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view", "uv")  # uv: textured materials
+    probes = ("blinn_phong_teapot", "bump_plane", "textured_blinn_phong")
+    unsupported = ("diffuse_corner", "lambert_sphere_studio", "unlit_teapot")
 
     def supports(self, scene) -> str | None:
         return model_reason(scene, {"blinn_phong"}) or delta_light_reason(scene)

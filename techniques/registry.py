@@ -86,6 +86,14 @@ class Technique:
     knob: ClassVar[str | None] = None
     reads: ClassVar[frozenset[str]] = frozenset()
     needs: ClassVar[tuple[str, ...]] = ()
+    # What the protocol suite (tests/techniques/test_protocol.py) runs for every technique: the probe
+    # scenes (tests/techniques/conftest.py) it serves and those it must refuse with a reason; the
+    # parameter sets it shades them with (the ends of the knob's useful range and other extremes, each
+    # cheap on a probe; none: the defaults); parameter sets it must refuse (beyond each field's schema).
+    probes: ClassVar[tuple[str, ...]] = ()
+    unsupported: ClassVar[tuple[str, ...]] = ()
+    extremes: ClassVar[tuple[dict, ...]] = ()
+    invalid: ClassVar[tuple[dict, ...]] = ()
 
     def __init__(self, **params: Any):
         fields = {f.name: f for f in dataclasses.fields(self.Params)}

@@ -56,8 +56,12 @@ import dataclasses
 
 import torch
 
+from shadelab.errors import ConfigError
+from shadelab.schema import Integer, String
+
 from . import _factor as fx
-from .registry import Technique, register
+from .common import distinct_materials
+from .registry import Technique, param, register
 
 _REPARAMS = ("standard", "half_difference")
 #: EM iterations that re-fill the half/difference cells no (l, v) pair reaches (see the module docstring).
@@ -65,23 +69,16 @@ EM_ITERATIONS = 20
 
 
 @dataclasses.dataclass(frozen=True)
-class SeparableSVDParams:
-    terms: int = 4
-    resolution: int = 32
-    reparameterization: str = "half_difference"
+class Params:
+    terms: int = param(4, Integer(ge=1, le=64), "J, the terms of the truncated SVD")
+    resolution: int = param(32, Integer(ge=2, le=64), "parabolic-map texels per side of each factor")
+    reparameterization: str = param("half_difference", String(_REPARAMS), "the BRDF's axes: standard (l, v) or "
+                                    "half_difference (h, d)")
 
     def validate(self) -> None:
-        if not isinstance(self.terms, int) or isinstance(self.terms, bool) or not 1 <= self.terms <= 64:
-            raise ValueError(f"separable_svd: terms must be an integer in [1, 64], got {self.terms!r}")
-        if (not isinstance(self.resolution, int) or isinstance(self.resolution, bool)
-                or not 2 <= self.resolution <= 64):
-            raise ValueError(f"separable_svd: resolution must be an integer in [2, 64], got {self.resolution!r}")
-        if self.reparameterization not in _REPARAMS:
-            raise ValueError(f"separable_svd: reparameterization must be one of {', '.join(_REPARAMS)}, "
-                             f"got {self.reparameterization!r}")
         if self.terms > self.resolution ** 2:
-            raise ValueError(f"separable_svd: terms ({self.terms}) exceeds the matrix rank bound "
-                             f"resolution^2 = {self.resolution ** 2}")
+            raise ConfigError("terms", f"{self.terms} exceeds the matrix rank bound resolution^2 = "
+                              f"{self.resolution ** 2}")
 
 
 def sample_matrix(mat, res: int, reparameterization: str) -> tuple[torch.Tensor, torch.Tensor]:
@@ -173,10 +170,16 @@ class SeparableSVD(Technique):
     description = ("separable decomposition of the homogeneous 4D BRDF by truncated SVD into J products of "
                    "two parabolic-map textures, standard or half/difference reparameterised (Kautz & McCool 1999)")
     capabilities = frozenset({"isotropic", "anisotropic", "dynamic_lighting"})
-    Params = SeparableSVDParams
+    Params = Params
     knob = "terms"
     reads = frozenset({"materials"})
     needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+    probes = ("ward_torus", "blinn_phong_teapot")
+    unsupported = ("shift_variant_textured", "cook_torrance_textured", "mirror_sphere_point", "lambert_sphere_studio",
+                   "unlit_teapot")
+    extremes = ({"terms": 1, "resolution": 2}, {"terms": 16, "resolution": 4},
+                {"terms": 2, "resolution": 8, "reparameterization": "standard"})
+    invalid = ({"terms": 17, "resolution": 4},)                  # more terms than the rank bound R^2
 
     def supports(self, scene) -> str | None:
         return fx.homogeneous_reason(scene) or fx.lights_reason(scene)
@@ -187,11 +190,10 @@ class SeparableSVD(Technique):
         p = self.params
         res = p.resolution
         weights = fx.texel_solid_angle(res).sqrt()
-        keys = fx.material_models(scene)
-        index = {k: i for i, (k, _) in enumerate(keys)}
-        state: dict = {"material_index": [index[fx.material_key(o.material)] for o in scene.objects],
+        materials, index = distinct_materials(scene)
+        state: dict = {"material_index": index,
                        "resolution": res, "terms": p.terms, "reparameterization": p.reparameterization}
-        for i, (_, mat) in enumerate(keys):
+        for i, mat in enumerate(materials):
             A, valid = sample_matrix(mat, res, p.reparameterization)
             G, H, S = factorize(A, weights, p.terms, valid, EM_ITERATIONS if p.reparameterization != "standard" else 0)
             W = (weights[:, None] * weights[None, :] * valid)[None]

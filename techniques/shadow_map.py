@@ -49,10 +49,11 @@ import torch
 
 from shadelab.raster import gl as _gl
 from shadelab.lighting.lights import PointLight
+from shadelab.schema import Integer, Number, String
 
 from ._shadow import light_kind, shadow_support, world_meshes
 from .common import delta_lights, direct_delta
-from .registry import Technique, register
+from .registry import Technique, param, register
 
 FILTERS = ("nearest", "pcf2", "pcf3", "pcf5")
 
@@ -63,18 +64,9 @@ _FACES = (((1, 0, 0), (0, 1, 0)), ((-1, 0, 0), (0, 1, 0)), ((0, 1, 0), (0, 0, -1
 
 @dataclass(frozen=True)
 class Params:
-    resolution: int = 512          # texels per side of each map (cube face or orthographic map)
-    bias: float = 0.02             # constant depth bias, world units along the light's axis
-    filter: str = "pcf2"           # nearest | pcf2 | pcf3 | pcf5
-
-    def validate(self) -> None:
-        if isinstance(self.resolution, bool) or not isinstance(self.resolution, int) or not 1 <= self.resolution <= 8192:
-            raise ValueError(f"resolution must be an integer in [1, 8192], got {self.resolution!r}")
-        if isinstance(self.bias, bool) or not isinstance(self.bias, (int, float)) or not math.isfinite(self.bias) \
-                or self.bias < 0:
-            raise ValueError(f"bias must be a finite number >= 0, got {self.bias!r}")
-        if self.filter not in FILTERS:
-            raise ValueError(f"filter must be one of {', '.join(FILTERS)}, got {self.filter!r}")
+    resolution: int = param(512, Integer(ge=1, le=8192), "texels per side of each map (cube face or orthographic map)")
+    bias: float = param(0.02, Number(ge=0.0), "constant depth bias, world units along the light's axis")
+    filter: str = param("pcf2", String(FILTERS), "nearest, pcf2 (2x2 bilinear), pcf3 or pcf5 (box)")
 
 
 def _pose(origin: np.ndarray, forward: np.ndarray, up: np.ndarray) -> np.ndarray:
@@ -102,7 +94,12 @@ class ShadowMap(Technique):
     Params = Params
     knob = "resolution"
     reads = frozenset({"geometry", "lights"})
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view", "uv")  # uv: textured materials
+    probes = ("shadow_point", "shadow_sun", "textured_blinn_phong")
+    unsupported = ("blinn_phong_teapot", "lambert_sphere_studio", "unlit_teapot")
+    extremes = ({"resolution": 1, "bias": 0.0, "filter": "nearest"},
+                {"resolution": 1024, "bias": 0.5, "filter": "pcf5"},
+                {"resolution": 64, "bias": 1e-4, "filter": "pcf3"})
 
     def supports(self, scene) -> str | None:
         return shadow_support(scene)

@@ -41,28 +41,18 @@ The visibility (0 or 1) multiplies each light's exact direct term (:func:`techni
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import torch
 
 from shadelab.lighting.lights import PointLight
 
-from ._shadow import F64, light_kind, scene_extent, segment_hits, shadow_support, world_triangles
+from ._shadow import F64, light_kind, ray_triangle_hits, scene_extent, segment_hits, shadow_support, world_triangles
 from .common import delta_lights, direct_delta
 from .registry import Technique, register
 
 RESTART = 1e-9           # first restart offset past a hit, in scene diagonals (doubled on repeats)
 SAME = 1e-5              # a hit on the quad just counted within this distance is a repeat
 STOP = 1e-5              # the ray stops this far (scene diagonals) before the pixel's surface point
-
-
-@dataclass(frozen=True)
-class Params:
-    """No parameters: shadow volumes are exact."""
-
-    def validate(self) -> None:
-        return None
 
 
 def _weld(tri: torch.Tensor, extent: float) -> torch.Tensor:
@@ -206,19 +196,9 @@ def count_bruteforce(entry: dict, quads: torch.Tensor, origins: torch.Tensor, di
     count = start.clone()
     tri = torch.cat([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]], 0)
     nq = quads.shape[0]
-    v0, e1, e2 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
     for s in range(0, origins.shape[0], 256):
-        o, d, tm = origins[s:s + 256, None], dirs[s:s + 256, None], tmax[s:s + 256, None]
-        p = torch.linalg.cross(d.expand(-1, tri.shape[0], -1), e2[None].expand(d.shape[0], -1, -1))
-        det = (e1[None] * p).sum(-1)
-        ok = det.abs() > 1e-300
-        inv = 1.0 / torch.where(ok, det, torch.ones_like(det))
-        sv = o - v0[None]
-        u = (sv * p).sum(-1) * inv
-        qv = torch.linalg.cross(sv, e1[None].expand_as(sv))
-        v = (d * qv).sum(-1) * inv
-        t = (e2[None] * qv).sum(-1) * inv
-        hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0) & (t < tm)
+        d = dirs[s:s + 256, None]
+        hit = ray_triangle_hits(origins[s:s + 256], dirs[s:s + 256], tmax[s:s + 256], tri)
         # a ray through a quad's diagonal hits both halves: count each quad once
         hq = hit[:, :nq] | hit[:, nq:]
         facing = (normal[None] * d).sum(-1)
@@ -233,10 +213,11 @@ class ShadowVolume(Technique):
     description = ("Crow's shadow volumes: silhouette edges extruded away from each light, depth-pass "
                    "counting of front- minus back-facing volume faces by ray casting; exact hard shadows")
     capabilities = frozenset({"self_shadowing"})
-    Params = Params
-    knob = None
+    knob = None                          # no parameters (Technique's NoParams): shadow volumes are exact
     reads = frozenset({"geometry", "lights"})
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view", "uv")  # uv: textured materials
+    probes = ("shadow_point", "shadow_sun", "textured_blinn_phong")
+    unsupported = ("blinn_phong_teapot", "lambert_sphere_studio", "unlit_teapot")
 
     def supports(self, scene) -> str | None:
         return shadow_support(scene)

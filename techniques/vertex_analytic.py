@@ -36,6 +36,9 @@ class VertexAnalytic(Technique):
     capabilities = frozenset({"certain_isotropic"})
     reads = frozenset()
     needs = ("geometric_normal", "view")
+    probes = ("minnaert_torus", "textured_blinn_phong")
+    unsupported = ("ward_torus", "banks_torus", "lafortune_aniso_point", "shift_variant_textured",
+                   "mirror_sphere_point", "bump_plane", "lambert_sphere_studio")
 
     def supports(self, scene) -> str | None:
         reason = delta_light_reason(scene)

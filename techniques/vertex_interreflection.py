@@ -38,24 +38,19 @@ from dataclasses import dataclass
 import torch
 
 from shadelab.geometry.rays import RayScene
+from shadelab.schema import Integer
 
 from ._vertex import front_facing_pixels, interpolate_per_camera, vertex_direct, vertex_surface
 from .common import delta_light_reason, models_of
-from .registry import Technique, register
+from .registry import Technique, param, register
 
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
 @dataclass(frozen=True)
 class Params:
-    directions: int = 64
-    seed: int = 0
-
-    def validate(self) -> None:
-        if isinstance(self.directions, bool) or not isinstance(self.directions, int) or self.directions < 1:
-            raise ValueError(f"directions must be a positive integer, got {self.directions!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
+    directions: int = param(64, Integer(ge=1), "rays per vertex that gather the bounce")
+    seed: int = param(0, Integer(ge=0), "seed of the random rotation of each vertex's directions")
 
 
 def _rays_of(scene) -> RayScene:
@@ -97,6 +92,9 @@ class VertexInterreflection(Technique):
     knob = "directions"
     reads = frozenset({"geometry"})
     needs = ("geometric_normal", "view")
+    probes = ("diffuse_corner", "textured_diffuse_corner")
+    unsupported = ("diffuse_corner_direct", "blinn_phong_teapot", "lambert_sphere_studio")
+    extremes = ({"directions": 1}, {"directions": 128, "seed": 7})
 
     def supports(self, scene) -> str | None:
         others = models_of(scene) - {"lambert"}

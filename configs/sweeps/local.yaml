@@ -50,7 +50,7 @@ techniques:
   - {type: opengl_gouraud, scenes: [local_teapot, local_bumpy_sphere, gouraud_teapot]}
   - {type: vertex_analytic, scenes: [local_teapot, local_bumpy_sphere, minnaert_torus]}
   # §6.2.2: analytic decompositions into tables
-  - {type: heidrich_seidel_ct, resolution: {sweep: [8, 16, 32, 64, 128, 256]}, precision: {sweep: [8bit, fp16, float32]},
+  - {type: heidrich_seidel_ct, resolution: {sweep: [8, 16, 32, 64, 128, 256]}, precision: {sweep: [8bit, fp16, fp32]},
      scenes: [local_teapot, local_bumpy_sphere, tables_ct_spheres]}
   - {type: heidrich_seidel_banks, resolution: {sweep: [8, 16, 32, 64, 128, 256]},
      scenes: [local_teapot, local_bumpy_sphere, tables_banks_torus]}
@@ -61,7 +61,7 @@ techniques:
      scenes: [local_teapot, local_bumpy_sphere, factor_glossy_spheres, factor_anisotropic]}
   # §6.3: inhomogeneous BRDFs and bump mapping
   - {type: bump_blinn_phong, resolution: {sweep: [8, 16, 32, 64, 128]}, scenes: [bump_plane]}
-  - {type: kautz_seidel_sv, resolution: {sweep: [8, 16, 32, 64, 128, 256]}, precision: {sweep: [8bit, float32]},
+  - {type: kautz_seidel_sv, resolution: {sweep: [8, 16, 32, 64, 128, 256]}, precision: {sweep: [8bit, fp32]},
      scenes: [local_teapot, local_bumpy_sphere, tables_sv_textured]}
   - {type: mcallister_sbrdf, lobes: {sweep: [1, 2, 3]}, scenes: [local_teapot, local_bumpy_sphere, sbrdf_sphere, bump_plane]}
   # §6.4: shadows and interreflections

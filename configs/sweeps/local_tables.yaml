@@ -11,10 +11,10 @@ scenes:
 sweep:
   scenes.tables_ct_spheres.objects.0.material.roughness: [0.05, 0.2]
 techniques:
-  - {type: heidrich_seidel_ct, resolution: {sweep: [8, 16, 32, 64, 128, 256]}, precision: {sweep: [8bit, fp16, float32]}}
+  - {type: heidrich_seidel_ct, resolution: {sweep: [8, 16, 32, 64, 128, 256]}, precision: {sweep: [8bit, fp16, fp32]}}
   - {type: heidrich_seidel_ct, resolution: {sweep: [16, 64, 256]}, d_param: cos}
   - {type: heidrich_seidel_banks, resolution: {sweep: [8, 16, 32, 64, 128, 256]}}
-  - {type: kautz_seidel_sv, resolution: {sweep: [8, 16, 32, 64, 128, 256, 512]}, precision: {sweep: [8bit, float32]}}
+  - {type: kautz_seidel_sv, resolution: {sweep: [8, 16, 32, 64, 128, 256, 512]}, precision: {sweep: [8bit, fp32]}}
 metrics: [rmse, relmse, bias, psnr, ssim]
 output: {dir: runs/local_tables, images: true}
 timing: {repeats: 5, warmup: 1, threads: 1}

@@ -7,6 +7,10 @@ back of a one-sided surface) reflects nothing, as Mitsuba's one-sided BSDFs.
 
 Local frame (pbrt's and the BRDF module's): z the shading normal, x the tangent, y the bitangent.
 All vectors world-frame ``[M, 3]`` unless named local.
+
+:func:`light_contributes` is the whole rule for a point or directional light, in one function: the
+reference's delta-light term and the one light loop of the techniques (``techniques.common.light_loop``)
+call it, so that no technique decides the hemisphere its own way.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ import torch
 
 from shadelab.geometry.frames import tangent_frame
 
-__all__ = ["Frame", "shading_frame", "lit_side", "front_facing"]
+__all__ = ["Frame", "shading_frame", "lit_side", "front_facing", "light_contributes"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -57,3 +61,14 @@ def lit_side(frame: Frame, geometric_normal: torch.Tensor, wi: torch.Tensor) -> 
 def front_facing(geometric_normal: torch.Tensor, wo: torch.Tensor) -> torch.Tensor:
     """Bool ``[M]``: is the geometric front of the surface towards ``wo``?"""
     return (geometric_normal * wo).sum(-1) > 0
+
+
+def light_contributes(frame: Frame, geometric_normal: torch.Tensor, wo: torch.Tensor,
+                      wi: torch.Tensor) -> torch.Tensor:
+    """Bool ``[M]``: does light arriving from ``wi`` reflect towards ``wo`` at these points?
+
+    The hemisphere rule whole: the point shows its geometric front to the eye (:func:`front_facing`
+    with ``wo``) and the light is above both the shading normal of ``frame`` (built by
+    :func:`shading_frame` with the same ``wo``) and the geometric normal (:func:`lit_side`).
+    """
+    return front_facing(geometric_normal, wo) & lit_side(frame, geometric_normal, wi)

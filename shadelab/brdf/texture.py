@@ -12,6 +12,26 @@ Scene-file forms (any material parameter, ``height_map`` or ``normal_map``):
   roughness, exponents, heights, normals); the values are multiplied by ``scale``.
 - ``{type: checker, values: [a, b], tiling: [8, 8]}``: a procedural checkerboard of two values
   (numbers or colours), exact (no filtering across squares).
+
+The texture unit (one sampler for every texel grid of shadelab and the techniques: material textures,
+lookup tables, horizon maps, parabolic and environment maps):
+
+- texel space: texel i of a grid of R texels has its centre at the continuous index i
+  (:func:`texel_coordinate` maps a coordinate whose range [lo, hi] spans the grid's edges there;
+  :func:`texel_centres` is the inverse at the centres);
+- ``wrap``: ``clamp`` (GL_CLAMP_TO_EDGE: an index outside [0, R - 1] takes the edge texel, and the
+  filter holds the edge value over the outer half texels; NaN reads texel 0) or ``repeat``
+  (GL_REPEAT);
+- ``filter``: ``nearest`` (the texel whose cell holds the index) or ``linear`` (GL_LINEAR: linear
+  between the two nearest texel centres in 1D, bilinear in 2D, as ``a + w (b - a)`` along the
+  columns, then along the rows), in the dtype of the coordinates;
+- ``precision`` (:data:`PRECISIONS`): how texels are stored, :func:`quantize` and
+  :func:`dequantize`. ``8bit``: a unorm code round(255 t) (uint8) of t = (value - offset) / scale
+  clamped to [0, 1]; ``fp16``: t as IEEE half; ``fp32``: t as float32. Read back as
+  t scale + offset ("range scaling": the caller picks scale and offset, e.g. scale = max |value|
+  against fp16 overflow, or [offset, offset + scale] = the range of the values for 8 bit).
+  The samplers take the stored texels with their ``scale`` and ``offset`` and filter the values
+  they stand for.
 """
 
 from __future__ import annotations
@@ -23,7 +43,159 @@ import torch
 
 from shadelab.imageio import read_image
 
-__all__ = ["Texture", "ImageTexture", "CheckerTexture", "ConstantTexture", "make_texture"]
+__all__ = ["Texture", "ImageTexture", "CheckerTexture", "ConstantTexture", "make_texture", "value_range", "WRAPS",
+           "FILTERS", "PRECISIONS", "texel_centres", "texel_coordinate", "taps_1d", "bilinear_taps", "sample_1d",
+           "sample_2d", "quantize", "dequantize"]
+
+#: Texture addressing modes (GL_CLAMP_TO_EDGE, GL_REPEAT).
+WRAPS = ("clamp", "repeat")
+#: Texture filters (GL_NEAREST, GL_LINEAR).
+FILTERS = ("nearest", "linear")
+#: Texel storage precisions, the ``precision`` knob of every technique that stores a texture.
+PRECISIONS = ("8bit", "fp16", "fp32")
+
+
+# ------------------------------------------------------------------------------- the texture unit
+
+def texel_centres(count: int, lo: float = 0.0, hi: float = 1.0, dtype: torch.dtype = torch.float64) -> torch.Tensor:
+    """``[count]`` coordinates of the texel centres of a grid spanning [lo, hi]: lo + (i + 1/2)/R (hi - lo)."""
+    i = torch.arange(count, dtype=dtype)
+    return lo + (i + 0.5) / count * (hi - lo)
+
+
+def texel_coordinate(coord: torch.Tensor, count: int, lo: float = 0.0, hi: float = 1.0) -> torch.Tensor:
+    """The continuous texel index of ``coord`` on a grid of ``count`` texels spanning [lo, hi] (the
+    centre of texel i at i): (coord - lo) / (hi - lo) R - 1/2."""
+    return (coord - lo) / (hi - lo) * count - 0.5
+
+
+def _check(wrap: str, filter: str) -> None:
+    if wrap not in WRAPS:
+        raise ValueError(f"wrap: expected one of {', '.join(WRAPS)}, got {wrap!r}")
+    if filter not in FILTERS:
+        raise ValueError(f"filter: expected one of {', '.join(FILTERS)}, got {filter!r}")
+
+
+def taps_1d(x: torch.Tensor, count: int, wrap: str = "clamp", filter: str = "linear"):
+    """The texels and weight of a lookup at continuous texel indices ``x`` ``[...]`` on an axis of
+    ``count`` texels: ``(i0, i1, w)``, the value being ``v[i0] + w (v[i1] - v[i0])`` (nearest: i0 = i1,
+    w = 0)."""
+    _check(wrap, filter)
+    if filter == "nearest":
+        i = torch.floor(torch.nan_to_num(x, nan=0.0) + 0.5)
+        i = i.long() % count if wrap == "repeat" else i.clamp(0, count - 1).long()
+        return i, i, torch.zeros_like(x)
+    if wrap == "repeat":
+        f = torch.floor(x)
+        w = x - f
+        i = f.long()
+        return i % count, (i + 1) % count, w
+    s = torch.nan_to_num(x, nan=0.0).clamp(0.0, float(count - 1))
+    i0 = torch.floor(s).clamp(max=max(count - 2, 0)).long()
+    w = s - i0.to(s.dtype)
+    return i0, (i0 + 1).clamp(max=count - 1), w
+
+
+def bilinear_taps(x: torch.Tensor, y: torch.Tensor, width: int, height: int, wrap: str = "clamp"):
+    """The four texels and weights of a bilinear lookup at continuous indices (column ``x``, row ``y``)
+    ``[N]``: ``(index [N, 4] flat row-major into [height * width], weights [N, 4])``, in the order
+    (y0, x0), (y0, x1), (y1, x0), (y1, x1); for a linear operator on the texels (least squares)."""
+    x0, x1, wx = taps_1d(x, width, wrap)
+    y0, y1, wy = taps_1d(y, height, wrap)
+    idx = torch.stack([y0 * width + x0, y0 * width + x1, y1 * width + x0, y1 * width + x1], dim=-1)
+    w = torch.stack([(1 - wx) * (1 - wy), wx * (1 - wy), (1 - wx) * wy, wx * wy], dim=-1)
+    return idx, w
+
+
+def quantize(values: torch.Tensor, precision: str, scale=1.0, offset=0.0) -> torch.Tensor:
+    """The texels that store ``values`` at ``precision`` with range scaling (``scale``, ``offset``:
+    floats, or tensors broadcasting over ``values``; module docstring)."""
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision: expected one of {', '.join(PRECISIONS)}, got {precision!r}")
+    t = values
+    if not _is_zero(offset):
+        t = t - offset
+    if torch.is_tensor(scale):
+        t = t / scale.clamp_min(1e-300)
+    elif scale != 1.0:
+        t = t / max(float(scale), 1e-300)
+    if precision == "fp32":
+        return t.to(torch.float32)
+    if precision == "fp16":
+        return t.to(torch.float16)
+    return torch.round(t.clamp(0.0, 1.0) * 255.0).to(torch.uint8)
+
+
+def dequantize(texels: torch.Tensor, dtype: torch.dtype, scale=1.0, offset=0.0) -> torch.Tensor:
+    """The values stored ``texels`` stand for, in ``dtype`` (:func:`quantize`'s inverse up to its rounding)."""
+    v = texels.to(dtype)
+    if texels.dtype == torch.uint8:
+        v = v / 255.0
+    if torch.is_tensor(scale):
+        v = v * scale.clamp_min(1e-300).to(dtype)
+    elif scale != 1.0:
+        v = v * max(float(scale), 1e-300)
+    if not _is_zero(offset):
+        v = v + (offset.to(dtype) if torch.is_tensor(offset) else offset)
+    return v
+
+
+def _is_zero(x) -> bool:
+    return not torch.is_tensor(x) and x == 0.0
+
+
+def _weight(w: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
+    return w.reshape(w.shape + (1,) * (like.dim() - w.dim()))
+
+
+def sample_1d(table: torch.Tensor, x: torch.Tensor, wrap: str = "clamp", filter: str = "linear",
+              scale=1.0, offset=0.0, dtype: torch.dtype | None = None) -> torch.Tensor:
+    """Lookup of a 1D texture ``table`` ``[R, ...]`` (stored texels, read with ``scale``, ``offset``) at
+    continuous texel indices ``x`` ``[N]`` -> ``[N, ...]``, filtered in ``dtype`` (default: ``x``'s)."""
+    dtype = dtype or x.dtype
+    i0, i1, w = taps_1d(x, table.shape[0], wrap, filter)
+    a = dequantize(table[i0], dtype, scale, offset)
+    if filter == "nearest":
+        return a
+    b = dequantize(table[i1], dtype, scale, offset)
+    return a + _weight(w.to(dtype), a) * (b - a)
+
+
+def sample_2d(image: torch.Tensor, x: torch.Tensor, y: torch.Tensor, wrap: str = "clamp", filter: str = "linear",
+              scale=1.0, offset=0.0, layer: torch.Tensor | None = None,
+              channel: torch.Tensor | None = None, dtype: torch.dtype | None = None) -> torch.Tensor:
+    """Lookup of a 2D texture at continuous texel indices: column ``x``, row ``y`` ``[N]``.
+
+    Args:
+        image: stored texels ``[H, W, ...]``, or ``[L, H, W, ...]`` with ``layer`` (cube faces, the
+            images of a dual paraboloid, one map per view).
+        scale, offset: the range scaling of the stored texels (:func:`dequantize`).
+        layer: ``[N]`` long, the image each point reads (None: a single image).
+        channel: ``[N]`` long, the index into the axis after W each point reads (None: all of them).
+        dtype: the dtype the filter computes in (default: ``x``'s; the weights are ``x``'s, cast).
+
+    Returns:
+        ``[N, ...]`` in ``dtype`` (``[N]`` with ``channel`` on a ``[H, W, C]`` image).
+    """
+    dtype = dtype or x.dtype
+    axis = 0 if layer is None else 1
+    x0, x1, wx = taps_1d(x, image.shape[axis + 1], wrap, filter)
+    y0, y1, wy = taps_1d(y, image.shape[axis], wrap, filter)
+
+    def texel(yy, xx):
+        index = (yy, xx) if layer is None else (layer, yy, xx)
+        if channel is not None:
+            index = index + (channel,)
+        return dequantize(image[index], dtype, scale, offset)
+
+    if filter == "nearest":
+        return texel(y0, x0)
+    a, b = texel(y0, x0), texel(y0, x1)
+    c, d = texel(y1, x0), texel(y1, x1)
+    wx, wy = _weight(wx.to(dtype), a), _weight(wy.to(dtype), a)
+    top = a + wx * (b - a)
+    bottom = c + wx * (d - c)
+    return top + wy * (bottom - top)
 
 
 class Texture:
@@ -49,7 +221,7 @@ class ConstantTexture(Texture):
 
 @dataclass(eq=False)
 class ImageTexture(Texture):
-    """Bilinear, repeating lookup into ``image`` ``[H, W, C]`` (row 0 the top, i.e. v = 1)."""
+    """Bilinear, repeating lookup (:func:`sample_2d`) into ``image`` ``[H, W, C]`` (row 0 the top, i.e. v = 1)."""
 
     image: torch.Tensor
     tiling: tuple[float, float] = (1.0, 1.0)
@@ -60,16 +232,9 @@ class ImageTexture(Texture):
 
     def sample(self, uv: torch.Tensor) -> torch.Tensor:
         h, w, _ = self.image.shape
-        img = self.image.to(uv.dtype)
-        x = uv[:, 0] * self.tiling[0] * w - 0.5
-        y = (1.0 - uv[:, 1] * self.tiling[1]) * h - 0.5
-        x0, y0 = torch.floor(x), torch.floor(y)
-        fx, fy = (x - x0)[:, None], (y - y0)[:, None]
-        x0, y0 = x0.long(), y0.long()
-        x1, y1 = (x0 + 1) % w, (y0 + 1) % h
-        x0, y0 = x0 % w, y0 % h
-        return ((1 - fy) * ((1 - fx) * img[y0, x0] + fx * img[y0, x1])
-                + fy * ((1 - fx) * img[y1, x0] + fx * img[y1, x1]))
+        x = texel_coordinate(uv[:, 0] * self.tiling[0], w)
+        y = texel_coordinate(1.0 - uv[:, 1] * self.tiling[1], h)
+        return sample_2d(self.image, x, y, wrap="repeat")
 
     def texel_gradient(self) -> "tuple[ImageTexture, ImageTexture]":
         """Central-difference d/du and d/dv of the image, as textures (for bump mapping)."""
@@ -94,6 +259,23 @@ class CheckerTexture(Texture):
         i = torch.floor(uv[:, 0] * self.tiling[0]) + torch.floor(uv[:, 1] * self.tiling[1])
         odd = (torch.remainder(i, 2.0) == 1.0)[:, None]
         return torch.where(odd, self.b.to(uv.dtype), self.a.to(uv.dtype))
+
+
+def value_range(value) -> tuple[float, float]:
+    """(min, max) of a material parameter's values: a constant (tensor or number) or a :class:`Texture`
+    (an image's texels, a checker's two values)."""
+    if isinstance(value, CheckerTexture):
+        v = torch.cat([value.a.reshape(-1), value.b.reshape(-1)])
+    elif isinstance(value, ImageTexture):
+        v = value.image.reshape(-1)
+    elif isinstance(value, ConstantTexture):
+        v = value.value.reshape(-1)
+    elif isinstance(value, Texture):
+        raise TypeError(f"cannot bound the values of a {type(value).__name__}")
+    else:
+        v = torch.as_tensor(value).reshape(-1)
+    v = v.to(torch.float64)
+    return float(v.min()), float(v.max())
 
 
 def _as_vec(x, channels: int) -> torch.Tensor:

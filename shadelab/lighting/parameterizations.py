@@ -29,7 +29,11 @@ the top, as every image in shadelab).
   same (x, y) frame for both (the back image is not mirrored), so the two agree along their rims.
   ``d = (2x, 2y, +-(1 - rho^2)) / (1 + rho^2)``, ``dw = 4 / (1 + rho^2)^2 dx dy`` (2 pi per image).
   Texels outside the unit disc have zero solid angle and hold the radiance of the rim point on their
-  ray from the centre.
+  ray from the centre. The map itself, (x, y) <-> d, is :func:`paraboloid_project` and
+  :func:`paraboloid_unproject`, the one implementation of the parabolic map in shadelab: the parabolic
+  BRDF factor maps of ``techniques._factor`` (one hemisphere in the local shading frame, row index
+  along +y, texels outside the disc holding the lower-hemisphere continuation of the inverse instead of
+  the rim, so that a tabulated BRDF extends smoothly past the horizon) use it too.
 
 Disc texels' solid angles are exact: by Green's theorem on the radial density, the solid angle of
 ``[0, a] x [0, b]`` inside the disc is ``e(a, y_r) + e(b, x_t) + Phi(1) (atan2(b, x_t) - atan2(y_r, a))``
@@ -44,12 +48,13 @@ from __future__ import annotations
 
 import torch
 
+from shadelab.brdf.texture import sample_2d, texel_coordinate
 from shadelab.lighting.latlong import F64, _f64, _normalize
 
 __all__ = ["CUBE_FACES", "cube_direction", "cube_coords", "cube_texel_directions", "cube_solid_angles",
            "cube_lookup", "sphere_map_direction", "sphere_map_coords", "sphere_map_solid_angles",
-           "sphere_map_lookup", "paraboloid_direction", "paraboloid_coords", "paraboloid_solid_angles",
-           "paraboloid_lookup"]
+           "sphere_map_lookup", "paraboloid_project", "paraboloid_unproject", "paraboloid_direction",
+           "paraboloid_coords", "paraboloid_solid_angles", "paraboloid_lookup"]
 
 #: Cube face order (OpenGL's GL_TEXTURE_CUBE_MAP_POSITIVE_X + f).
 CUBE_FACES = ("+x", "-x", "+y", "-y", "+z", "-z")
@@ -68,21 +73,13 @@ def _texel_grid(resolution: int, sub: int) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 def _bilinear_images(images: torch.Tensor, index: torch.Tensor, st: torch.Tensor) -> torch.Tensor:
-    """Bilinear lookup, clamped to the edge texels, in ``images[index]`` (``[F, R, R, C]``) at image
-    positions ``st`` ``[..., 2]``; returns ``[..., C]`` in the images' dtype."""
-    f, r = images.shape[0], images.shape[1]
+    """Bilinear lookup (:func:`shadelab.brdf.texture.sample_2d`), clamped to the edge texels, in
+    ``images[index]`` (``[F, R, R, C]``) at image positions ``st`` ``[..., 2]``; computed in float64,
+    returned ``[..., C]`` in the images' dtype."""
+    r = images.shape[1]
     st = _f64(st)
-    x = (st[..., 0] * r - 0.5).clamp(0.0, r - 1.0)
-    y = (st[..., 1] * r - 0.5).clamp(0.0, r - 1.0)
-    x0 = torch.floor(x).long().clamp(max=r - 1)
-    y0 = torch.floor(y).long().clamp(max=r - 1)
-    x1, y1 = (x0 + 1).clamp(max=r - 1), (y0 + 1).clamp(max=r - 1)
-    wx, wy = (x - x0).unsqueeze(-1), (y - y0).unsqueeze(-1)
-    flat = images.reshape(f * r * r, -1).to(F64)
-    base = index.long() * (r * r)
-    g = lambda yy, xx: flat[base + yy * r + xx]                                   # noqa: E731
-    out = (1 - wy) * ((1 - wx) * g(y0, x0) + wx * g(y0, x1)) + wy * ((1 - wx) * g(y1, x0) + wx * g(y1, x1))
-    return out.to(images.dtype)
+    x, y = texel_coordinate(st[..., 0], r), texel_coordinate(st[..., 1], r)
+    return sample_2d(images, x, y, layer=index.long()).to(images.dtype)
 
 
 # ------------------------------------------------------------------------------------- cube
@@ -253,17 +250,35 @@ def paraboloid_direction(side: torch.Tensor | int, st: torch.Tensor) -> tuple[to
     xi = torch.where(inside, x, x / rim)
     yi = torch.where(inside, y, y / rim)
     r2 = torch.where(inside, rho2, torch.ones_like(rho2))
-    d = torch.stack([2 * xi, 2 * yi, sign * (1 - r2)], dim=-1) / (1 + r2).unsqueeze(-1)
-    return _normalize(d), inside
+    return _normalize(paraboloid_unproject(xi, yi, sign, r2)), inside
+
+
+def paraboloid_project(d: torch.Tensor) -> torch.Tensor:
+    """The parabolic map of Heidrich and Seidel [28]: unit directions ``[..., 3]`` -> ``(x, y) = (d_x, d_y) /
+    (1 + |d_z|)`` ``[..., 2]`` in the unit disc (the front image for d_z >= 0, the back one for d_z < 0),
+    in ``d``'s dtype."""
+    return d[..., :2] * (1.0 / (1.0 + d[..., 2].abs())).unsqueeze(-1)
+
+
+def paraboloid_unproject(x: torch.Tensor, y: torch.Tensor, sign: float | torch.Tensor = 1.0,
+                         r2: torch.Tensor | None = None) -> torch.Tensor:
+    """The inverse of :func:`paraboloid_project`: ``(2x, 2y, sign (1 - rho^2)) / (1 + rho^2)`` ``[..., 3]``
+    (``sign`` +1 front, -1 back; ``r2`` = rho^2 = x^2 + y^2 unless given), unit inside the unit disc;
+    outside it the formula continues onto the other hemisphere. In ``x``'s dtype."""
+    if r2 is None:
+        r2 = x * x + y * y
+    z = 1.0 - r2
+    if torch.is_tensor(sign) or sign != 1.0:
+        z = sign * z
+    return torch.stack([2.0 * x, 2.0 * y, z], dim=-1) / (1.0 + r2).unsqueeze(-1)
 
 
 def paraboloid_coords(dirs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """``[..., 3]`` world directions -> ``(side [...] long, st [..., 2] float64)``."""
     d = _normalize(_f64(dirs))
     side = (d[..., 2] < 0).long()
-    den = 1 + d[..., 2].abs()
-    x, y = d[..., 0] / den, d[..., 1] / den
-    return side, torch.stack([(x + 1) / 2, (1 - y) / 2], dim=-1)
+    xy = paraboloid_project(d)
+    return side, torch.stack([(xy[..., 0] + 1) / 2, (1 - xy[..., 1]) / 2], dim=-1)
 
 
 def paraboloid_solid_angles(resolution: int, dtype: torch.dtype = F64) -> torch.Tensor:

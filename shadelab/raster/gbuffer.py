@@ -132,6 +132,12 @@ class Pixels(_Channels):
         return self.gbuffer._compact(name)
 
 
+    def material_uv(self) -> torch.Tensor:
+        """Texture coordinates ``[N, 2]`` (the G-buffer's dtype) for sampling the scene's material
+        textures. Sampling the materials is the G-buffer's service, so this needs no ``uv`` in a
+        technique's ``needs``; a kernel that reads uv for its own purposes declares it."""
+        return self.gbuffer._compact("uv", check=False)
+
     def material(self, name: str) -> torch.Tensor:
         """Material parameter ``name`` per pixel ``[N, C]`` (zeros where an object's model lacks it)."""
         return self.gbuffer._material_compact(name)
@@ -291,8 +297,9 @@ class GBuffer(_Channels):
             raise UndeclaredChannelError(
                 f"G-buffer channel {name!r} was read but not declared in needs ({', '.join(sorted(self._allowed))})")
 
-    def _compact(self, name: str) -> torch.Tensor:
-        self._check(name)
+    def _compact(self, name: str, check: bool = True) -> torch.Tensor:
+        if check:
+            self._check(name)
         key = ("compact", name)
         if key not in self._cache:
             self._cache[key] = self._compact64(name).to(self.dtype)

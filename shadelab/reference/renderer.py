@@ -37,10 +37,10 @@ from dataclasses import dataclass
 import torch
 
 from shadelab import brdf as brdf_module
-from shadelab.cache import Cache
+from shadelab.cache import Cache, code_hash
 from shadelab.lighting.lights import EnvironmentLight, incident, scene_lights
 from shadelab.geometry.rays import RayScene
-from shadelab.brdf.shading import Frame, front_facing, lit_side, shading_frame
+from shadelab.brdf.shading import Frame, front_facing, light_contributes, lit_side, shading_frame
 from shadelab.raster.surface import SceneArrays, SurfacePoints, surface_points
 
 __all__ = ["Reference", "render_reference", "DIMS_PER_VERTEX"]
@@ -173,7 +173,7 @@ class _Tracer:
 
             for light in self.delta_lights:
                 wi, irradiance, dist = incident(light, sp.position)
-                ok = lit_side(frame, sp.geometric_normal, wi)
+                ok = light_contributes(frame, sp.geometric_normal, wo, wi)
                 ok = self._unoccluded(sp, wi, dist, ok)
                 f = self._eval(groups, frame.to_local(wi), wo_l)
                 contrib += torch.where(ok[:, None], f * irradiance, 0.0)
@@ -247,7 +247,7 @@ def render_reference(scene, gbuffer, spp: int = 256, seed: int = 0, replicas: in
     store = Cache() if cache is True else (cache or None)
     inputs = _cache_inputs(scene, gbuffer, spp, seed, replicas)
     if store is not None:
-        hit = store.get("reference", inputs)
+        hit = store.get("reference", inputs, code_hash(__name__))
         if hit is not None:
             return Reference(hit["radiance"], hit["variance"], spp, replicas, seed, float(hit["seconds"]), True)
 
@@ -295,5 +295,6 @@ def render_reference(scene, gbuffer, spp: int = 256, seed: int = 0, replicas: in
     variance = px.scatter(var.float())
     seconds = time.perf_counter() - t0
     if store is not None:
-        store.put("reference", inputs, {"radiance": radiance, "variance": variance, "seconds": seconds})
+        store.put("reference", inputs, {"radiance": radiance, "variance": variance, "seconds": seconds},
+                  code_hash(__name__))
     return Reference(radiance, variance, spp, replicas, seed, seconds, False)

@@ -91,10 +91,10 @@ def test_plot_refuses_mixed_scene_points_and_higher_is_better_metrics(tmp_path):
 def test_a_technique_swept_along_two_parameters_draws_one_curve_per_non_knob_value():
     """A knob sweep crossed with a precision sweep is several curves, not one zigzag through all rows."""
     rows = [{"technique": "tables", "knob": "resolution", "params": json.dumps({"resolution": r, "precision": p})}
-            for p in ("8bit", "float32") for r in (8, 64)]
+            for p in ("8bit", "fp32") for r in (8, 64)]
     rows.append({"technique": "plain", "knob": "", "params": json.dumps({"resolution": 3})})
     names = metrics.curve_names(rows)
-    assert names == ["tables (precision=8bit)"] * 2 + ["tables (precision=float32)"] * 2 + ["plain"]
+    assert names == ["tables (precision=8bit)"] * 2 + ["tables (precision=fp32)"] * 2 + ["plain"]
     fixed = [dict(r, params=json.dumps({"resolution": json.loads(r["params"])["resolution"], "precision": "fp16"}))
              for r in rows[:4]]
     assert metrics.curve_names(fixed) == ["tables"] * 4          # a parameter that never varies is not named

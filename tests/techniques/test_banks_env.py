@@ -1,4 +1,4 @@
-"""banks_env (survey §7.3.6, Eq. 32): exact limit, convergence, the leak, batching, stress, supports."""
+"""banks_env (survey §7.3.6, Eq. 32): exact limit, convergence, the leak, stress inputs, the tangent's anisotropy."""
 
 import copy
 import math
@@ -10,7 +10,7 @@ import shadelab as sl
 from shadelab.brdf import banks_normalization
 from shadelab.reference.renderer import render_reference
 from techniques import _envfit as EF
-from techniques.common import pixel_frame
+from techniques.common import environment_of, pixel_frame
 from techniques.registry import technique
 
 STUDIO = {"type": "studio", "resolution": [128, 64], "background": [0.05, 0.05, 0.06],
@@ -36,7 +36,7 @@ def _oracle(scene, gb):
     px = gb.pixels()
     fr = pixel_frame(px)
     mat = scene.objects[0].material
-    s = EF.banks_eq32_split(EF.environment_of(scene), fr.t, px.view, fr.n, float(mat.params["exponent"][0]),
+    s = EF.banks_eq32_split(environment_of(scene), fr.t, px.view, fr.n, float(mat.params["exponent"][0]),
                             mat.params["kd"], mat.params["ks"])
     return s
 
@@ -109,17 +109,6 @@ def test_error_against_reference_and_the_leak():
     assert abs(float(truth.mean() / y.mean()) - 1) < 0.05
 
 
-def test_single_and_batched_cameras_agree():
-    scene = _scene()
-    tech = technique("banks_env", resolution=4)
-    state = tech.precompute(scene)
-    both = tech.shade(sl.rasterize(scene, 24, 18), scene, state)
-    for b in range(2):
-        s1 = _scene(cameras=[SCENE["cameras"][b]])
-        one = tech.shade(sl.rasterize(s1, 24, 18), s1, state)[0]
-        assert torch.allclose(one, both[b], rtol=1e-5, atol=1e-6)
-
-
 @pytest.mark.parametrize("exponent,scale", [(1.0, 1e-6), (1e4, 1e6), (300.0, 1.0)])
 def test_stress_inputs_stay_finite_and_dtypes_agree(exponent, scale):
     """Grazing views, tangent parallel to the normal (sphere poles: the tangent degenerates), extreme
@@ -137,23 +126,6 @@ def test_stress_inputs_stay_finite_and_dtypes_agree(exponent, scale):
     assert img32.dtype == torch.float32 and img64.dtype == torch.float64
     assert torch.isfinite(img32).all() and (img32 >= 0).all()
     assert torch.allclose(img32.double(), img64, rtol=1e-4, atol=1e-6 * scale)
-
-
-def test_unsupported_scenes_say_why():
-    tech = technique("banks_env")
-    other = copy.deepcopy(SCENE)
-    other["objects"][0]["material"] = {"type": "cook_torrance"}
-    assert "banks" in tech.supports(sl.load_scene(other))
-    point = copy.deepcopy(SCENE)
-    point["lights"] = [{"type": "point", "position": [1, 2, 3], "intensity": [1, 1, 1]}]
-    assert "environment" in tech.supports(sl.load_scene(point))
-    both = copy.deepcopy(SCENE)
-    both["lights"].append({"type": "point", "position": [1, 2, 3], "intensity": [1, 1, 1]})
-    assert "point" in tech.supports(sl.load_scene(both))
-    with pytest.raises(ValueError, match="resolution"):
-        technique("banks_env", resolution=2)
-    with pytest.raises(ValueError, match="parameterization"):
-        technique("banks_env", parameterization="octahedral")
 
 
 @pytest.mark.slow
@@ -180,7 +152,7 @@ def test_anisotropy_follows_the_g_buffer_tangent():
     px = gb.pixels()
     fr = pixel_frame(px)
     mat = scene.objects[0].material
-    turned = EF.banks_eq32_split(EF.environment_of(scene), fr.b, px.view, fr.n, float(mat.params["exponent"][0]),
+    turned = EF.banks_eq32_split(environment_of(scene), fr.b, px.view, fr.n, float(mat.params["exponent"][0]),
                                  mat.params["kd"], mat.params["ks"])
     e_own = _rel(img, (own["front"] + own["behind"]).float())
     e_turned = _rel(img, (turned["front"] + turned["behind"]).float())

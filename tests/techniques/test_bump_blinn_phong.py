@@ -1,5 +1,5 @@
 """bump_blinn_phong (Kilgard's bump mapping, §6.3.1 [41]): exact limits, convergence along the normal map's
-resolution, the cost of Kilgard's clamp, batching, stress inputs, dynamic lighting, supports()."""
+resolution, the cost of Kilgard's clamp, stress inputs."""
 
 import copy
 from pathlib import Path
@@ -121,17 +121,6 @@ def test_converges_on_a_stretched_parameterisation():
     assert errs[0] > errs[1] > errs[2] and errs[2] < 1e-6, errs
 
 
-def test_single_and_batched_cameras_agree(probe):
-    scene, gb, _ = probe
-    both = shade(scene, gb, resolution=32)
-    for k in range(2):
-        one = probe_dict()
-        one["cameras"] = [one["cameras"][k]]
-        s1 = load(one)
-        img = shade(s1, sl.rasterize(s1, 64, 48), resolution=32)
-        assert torch.allclose(img[0], both[k], rtol=1e-5, atol=1e-7)
-
-
 @pytest.mark.parametrize("exponent,intensity", [(1.0, 1e-6), (1e4, 1e6), (300.0, 1.0)])
 def test_stress_inputs_stay_finite_and_float32_agrees_with_float64(exponent, intensity):
     """Grazing light and view over the bumps (n.l and n.v at and below 0 after the perturbation),
@@ -156,42 +145,6 @@ def test_stress_inputs_stay_finite_and_float32_agrees_with_float64(exponent, int
         scale = img64.abs().max().clamp_min(1e-300)
         # texel values are float32 in both; the kernel's rounding and the lobe's sensitivity at N = 1e4
         assert ((img32.double() - img64).abs() <= 2e-3 * scale + 1e-4 * img64.abs()).all()
-
-
-def test_dynamic_lighting_moves_the_light_without_a_new_precompute():
-    tech = technique("bump_blinn_phong", resolution=128, encoding="float", self_shadow="step")
-    spec = probe_dict()
-    scene = load(spec)
-    state = tech.precompute(scene)
-    moved = probe_dict()
-    moved["lights"][0]["position"] = [-0.8, 0.7, -0.4]
-    moved["lights"][1]["direction"] = [0.2, -1, 0.5]
-    s2 = load(moved)
-    assert sl.scene.content_hash(tech.precompute_inputs(scene)) == sl.scene.content_hash(tech.precompute_inputs(s2))
-    gb = sl.rasterize(s2, 48, 36)
-    img = tech.shade(gb, s2, state)                           # the first scene's normal map
-    ref = render_reference(s2, gb, spp=8)
-    assert relmse(img, ref, gb.mask) < 1e-9                   # as at the first light: exact normals
-
-
-def test_unsupported_scenes_say_why():
-    tech = technique("bump_blinn_phong")
-    other = probe_dict()
-    other["objects"][0]["material"] = {"type": "ward"}
-    assert "blinn_phong" in tech.supports(load(other))
-    env = probe_dict()
-    env["lights"] = [{"type": "environment", "map": {"type": "constant"}}]
-    assert "environment" in tech.supports(load(env))
-    dark = probe_dict()
-    dark["lights"] = []
-    assert "light" in tech.supports(load(dark))
-
-
-def test_bad_parameters_name_the_field():
-    for bad, field in (({"resolution": 0}, "resolution"), ({"encoding": "fp16"}, "encoding"),
-                       ({"self_shadow": "soft"}, "self_shadow")):
-        with pytest.raises(ValueError, match=field):
-            technique("bump_blinn_phong", **bad)
 
 
 @pytest.mark.slow

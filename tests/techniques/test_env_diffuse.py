@@ -10,7 +10,7 @@ import shadelab as sl
 from shadelab.lighting.lights import scene_lights
 from shadelab.reference.renderer import render_reference
 from shadelab.lighting.sh import irradiance_from_sh
-from techniques import _prefilter as P
+from techniques import _envspec as P
 from techniques.common import pixel_frame
 from techniques.registry import technique
 
@@ -46,7 +46,7 @@ def studio():
 
 def test_constant_environment_gives_kd_times_L():
     """Analytic: E = pi L under a constant map, so L_o = k_d L exactly; the only error is the source
-    rule's midpoint sum (<= 2e-4, test_prefilter); bound 1e-3. The reference agrees per pixel
+    rule's midpoint sum (<= 2e-4, test_envspec); bound 1e-3. The reference agrees per pixel
     (z-test, Sidak at 1 %, Student t with replicas - 1 dof)."""
     spec = copy.deepcopy(_load("env_diffuse_sphere_studio").spec)
     spec["lights"] = [{"type": "environment", "map": {"type": "constant", "radiance": [0.5, 1.0, 2.0]}}]
@@ -105,19 +105,6 @@ def test_converges_with_resolution_against_the_reference(studio):
     assert errs[0] - errs[-1] > 10 * noise, errs
 
 
-def test_single_and_batched_cameras_agree(studio):
-    scene, gb, _ = studio
-    tech = technique("env_diffuse", resolution=8)
-    state = tech.precompute(scene)
-    both = tech.shade(gb, scene, state)
-    assert both.shape == (2, H, W, 3) and both.dtype == torch.float32
-    for b in range(2):
-        one = copy.deepcopy(scene.spec)
-        one["cameras"] = [scene.spec["cameras"][b]]
-        s1 = sl.load_scene(one)
-        assert torch.allclose(tech.shade(sl.rasterize(s1, W, H), s1, state)[0], both[b], rtol=1e-6, atol=1e-7)
-
-
 def test_float32_and_float64_agree(studio):
     scene, gb, _ = studio
     for param in P.PARAMETERIZATIONS:
@@ -146,23 +133,6 @@ def test_stress_inputs_stay_finite(scale):
         assert torch.isfinite(img).all() and (img >= 0).all()
 
 
-def test_moving_the_object_needs_no_new_precompute():
-    """dynamic_objects: the map reads only the lights; a moved, rotated torus keeps the cache key and
-    the old map shades it within the reference's noise (relMSE - noise < 5e-4, as the probe bound)."""
-    tech = technique("env_diffuse", resolution=16)
-    assert tech.reads == frozenset({"lights"}) and "dynamic_lighting" not in tech.capabilities
-    scene = _load("env_diffuse_torus_sky")
-    spec = copy.deepcopy(scene.spec)
-    spec["objects"] = [dict(spec["objects"][0], transform={"translate": [0.1, 0.2, 0.0], "rotate_deg": [20, 50, 10],
-                                                           "scale": 1.0})]
-    moved = sl.load_scene(spec)
-    assert tech.precompute_inputs(scene) == tech.precompute_inputs(moved)
-    gb = sl.rasterize(moved, W, H)
-    img = tech.shade(gb, moved, tech.precompute(scene))
-    err, noise = _relmse_minus_noise(img, render_reference(moved, gb, spp=SPP), gb.mask)
-    assert err < 5e-4, (err, noise)
-
-
 def test_the_shadowed_torus_shows_the_missing_occlusion():
     """No self-shadowing: on the torus with shadows the inner ring is darker in the reference. Measured
     (48x36, R = 16, 256 spp) relMSE - noise 1.5e-2 shadowed against 1e-5 unshadowed, and the technique is
@@ -177,24 +147,6 @@ def test_the_shadowed_torus_shows_the_missing_occlusion():
         bias[name] = float(img[gb.mask].mean() / ref.radiance[gb.mask].mean() - 1)
     assert errs["env_diffuse_torus_sky_shadowed"] > 20 * max(errs["env_diffuse_torus_sky"], 1e-4), errs
     assert bias["env_diffuse_torus_sky_shadowed"] > 0.01, bias
-
-
-def test_unsupported_scenes_say_why():
-    tech = technique("env_diffuse")
-    spec = copy.deepcopy(_load("env_diffuse_sphere_studio").spec)
-    other = copy.deepcopy(spec)
-    other["objects"] = [dict(spec["objects"][0], material={"type": "phong", "exponent": 10})]
-    assert "lambert" in tech.supports(sl.load_scene(other))
-    point = copy.deepcopy(spec)
-    point["lights"] = [{"type": "point", "position": [2, 2, 2]}]
-    assert "environment" in tech.supports(sl.load_scene(point))
-    assert tech.supports(sl.load_scene(spec)) is None
-
-
-@pytest.mark.parametrize("field, value", [("resolution", 0), ("resolution", "8"), ("parameterization", "hemi")])
-def test_bad_parameters_name_the_field(field, value):
-    with pytest.raises(ValueError, match=field):
-        technique("env_diffuse", **{field: value})
 
 
 @pytest.mark.slow

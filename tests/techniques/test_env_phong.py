@@ -1,7 +1,6 @@
 """env_phong (§7.3.3, Eq. 19-23): exact up to the lobe's share below the horizon, convergence in the map
-resolution, error bound against the reference, batching, stress inputs, supports()."""
+resolution, error bound against the reference, stress inputs, the variant's materials."""
 
-import copy
 import math
 
 import pytest
@@ -125,20 +124,6 @@ def test_error_bound_against_the_reference(probe):
     assert (img[~gb.mask] == 0).all()
 
 
-def test_single_and_batched_cameras_agree():
-    spec = sl.load_scene(str(PROBE)).spec
-    scene = sl.load_scene(spec)
-    tech = technique("env_phong", resolution=16)
-    state = tech.precompute(scene)
-    both = tech.shade(sl.rasterize(scene, 32, 24), scene, state)
-    for b in range(2):
-        one = copy.deepcopy(spec)
-        one["cameras"] = [spec["cameras"][b]]
-        s1 = sl.load_scene(one)
-        assert tech.precompute_inputs(s1) == tech.precompute_inputs(scene)      # cameras are not read
-        assert torch.allclose(tech.shade(sl.rasterize(s1, 32, 24), s1, state)[0], both[b], rtol=1e-5, atol=1e-6)
-
-
 # --------------------------------------------------------------------------------- stress, dtypes
 
 @pytest.mark.parametrize("exponent,scale", [(1.0, 1e-6), (1e4, 1e6), (300.0, 1.0)])
@@ -166,35 +151,12 @@ def test_stress_inputs_stay_finite_and_float32_matches_float64(exponent, scale):
 
 # ------------------------------------------------------------------------------------- supports
 
-def test_unsupported_scenes_say_why():
-    base = sl.load_scene(str(PROBE)).spec
-    plain, fresnel = technique("env_phong"), technique("env_phong", variant="fresnel")
-    assert plain.supports(sl.load_scene(base)) is None
-    assert "phong_fresnel" in fresnel.supports(sl.load_scene(base))
-    other = copy.deepcopy(base)
-    other["objects"][0]["material"] = {"type": "ward"}
-    assert "ward" in plain.supports(sl.load_scene(other))
-    point = copy.deepcopy(base)
-    point["lights"] = [{"type": "point", "position": [2, 2, 2], "intensity": [5, 5, 5]}]
-    assert "environment" in plain.supports(sl.load_scene(point))
-    tex = copy.deepcopy(base)
-    tex["objects"][0]["material"]["exponent"] = {"type": "checker", "values": [10, 50]}
-    assert "texture" in plain.supports(sl.load_scene(tex))
-    with pytest.raises(ValueError, match="variant"):
-        technique("env_phong", variant="blinn")
-    with pytest.raises(ValueError, match="resolution"):
-        technique("env_phong", resolution=1)
-    with pytest.raises(ValueError, match="parameterization"):
-        technique("env_phong", parameterization="octahedral")
-
-
-def test_reads_no_geometry():
-    """The precompute reads materials and lights only: moving the objects keeps the cache key."""
-    spec = sl.load_scene(str(PROBE)).spec
-    moved = copy.deepcopy(spec)
-    moved["objects"][0]["transform"]["translate"] = [-0.3, 0.2, 0.0]
-    tech = technique("env_phong")
-    assert tech.precompute_inputs(sl.load_scene(moved)) == tech.precompute_inputs(sl.load_scene(spec))
+def test_the_variant_decides_the_materials_served():
+    """What a scene needs depends on the variant: the plain variant serves the Phong probe, the Fresnel
+    variant refuses it for want of phong_fresnel (the other refusals: the protocol's unsupported probes)."""
+    scene = sl.load_scene(str(PROBE))
+    assert technique("env_phong").supports(scene) is None
+    assert "phong_fresnel" in technique("env_phong", variant="fresnel").supports(scene)
 
 
 # ----------------------------------------------------------------------------------------- slow

@@ -71,20 +71,6 @@ def test_error_bound_against_the_reference(studio):
     assert _err(scene, gb, ref, parameterization="cube", resolution=128) < 0.03
 
 
-def test_single_and_batched_cameras_agree():
-    spec = copy.deepcopy(_load("env_mirror_sphere_sky").spec)
-    tech = technique("env_specular", resolution=32)
-    scene = sl.load_scene(spec)
-    state = tech.precompute(scene)
-    both = tech.shade(sl.rasterize(scene, 32, 24), scene, state)
-    assert both.shape == (2, 24, 32, 3) and both.dtype == torch.float32
-    for b in range(2):
-        one = copy.deepcopy(spec)
-        one["cameras"] = [spec["cameras"][b]]
-        s1 = sl.load_scene(one)
-        assert torch.allclose(tech.shade(sl.rasterize(s1, 32, 24), s1, state)[0], both[b], rtol=1e-6, atol=1e-7)
-
-
 def test_float32_and_float64_agree():
     scene = _load("env_mirror_sphere_sky")
     g32, g64 = sl.rasterize(scene, 32, 24), sl.rasterize(scene, 32, 24, dtype=torch.float64)
@@ -115,24 +101,6 @@ def test_stress_inputs_stay_finite(scale):
         assert torch.isfinite(img).all() and (img >= 0).all()
 
 
-def test_moving_the_object_needs_no_new_precompute(studio):
-    """dynamic_objects: the precompute reads only the lights, so a moved and rotated teapot keeps the
-    cache key, and the old map shades it within the error a fresh one has (measured 0.035 on the
-    moved teapot, whose reflections now cross more light edges; bound 0.1, a 3x margin)."""
-    scene, _, _ = studio
-    tech = technique("env_specular", parameterization="cube", resolution=128)
-    assert "geometry" not in tech.reads and "dynamic_lighting" not in tech.capabilities
-    spec = copy.deepcopy(scene.spec)
-    spec["objects"][0]["transform"] = {"translate": [0.2, 0.1, -0.3], "rotate_deg": [10, 40, 0], "scale": 1.0}
-    moved = sl.load_scene(spec)
-    assert tech.precompute_inputs(scene) == tech.precompute_inputs(moved)
-    gb = sl.rasterize(moved, W, H)
-    ref = render_reference(moved, gb, spp=8)
-    old = tech.shade(gb, moved, tech.precompute(scene))
-    assert torch.equal(old, tech.shade(gb, moved, tech.precompute(moved)))
-    assert _relmse(old, ref, gb.mask) < 0.1
-
-
 def test_the_shadowed_scene_shows_the_missing_self_reflection():
     """No self-occlusion is claimed: on the shadowed teapot the reference sees the body in the spout,
     handle and lid, env_specular the sky. Measured relMSE 404 (shadowed) against 0.64 (unshadowed) at
@@ -144,25 +112,6 @@ def test_the_shadowed_scene_shows_the_missing_self_reflection():
         gb = sl.rasterize(scene, W, H)
         errs[name] = _relmse(tech.shade(gb, scene, tech.precompute(scene)), render_reference(scene, gb, spp=8), gb.mask)
     assert errs["env_mirror_teapot_sky_shadowed"] > 100 * errs["env_mirror_teapot_sky"], errs
-
-
-def test_unsupported_scenes_say_why():
-    tech = technique("env_specular")
-    spec = copy.deepcopy(_load("env_mirror_sphere_sky").spec)
-    other = copy.deepcopy(spec)
-    other["objects"][0]["material"] = {"type": "lambert"}
-    assert "mirror" in tech.supports(sl.load_scene(other))
-    point = copy.deepcopy(spec)
-    point["lights"] = [{"type": "point", "position": [2, 2, 2]}]
-    assert "environment" in tech.supports(sl.load_scene(point))
-    assert tech.supports(sl.load_scene(spec)) is None
-
-
-@pytest.mark.parametrize("field, value", [("parameterization", "octahedral"), ("resolution", 1),
-                                          ("resolution", 2.5), ("supersample", -1)])
-def test_bad_parameters_name_the_field(field, value):
-    with pytest.raises(ValueError, match=field):
-        technique("env_specular", **{field: value})
 
 
 def test_aliases_are_accepted():

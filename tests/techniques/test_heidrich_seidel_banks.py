@@ -1,6 +1,5 @@
 """heidrich_seidel_banks: the (l.t, v.t) table converges to the exact Banks model on an anisotropic torus."""
 
-import copy
 from pathlib import Path
 
 import pytest
@@ -49,21 +48,11 @@ def test_error_bound_against_the_reference_on_an_anisotropic_torus(probe):
 
 def _banks_with_turned_fibres(gb, scene):
     """The exact Banks image with each pixel's fibres along the bitangent instead of the tangent."""
-    from shadelab.lighting.lights import incident
-    from shadelab.brdf.shading import lit_side
-    from techniques.common import delta_lights, object_groups, pixel_frame
+    from techniques.common import eval_scene_brdf, object_groups, shade_delta
     px = gb.pixels()
-    frame = pixel_frame(px)
+    groups = object_groups(scene, px, gb.dtype)
     turn = lambda v: torch.stack([v[:, 1], -v[:, 0], v[:, 2]], dim=-1)      # (t, b, n) -> (b, -t, n)
-    wo = turn(frame.to_local(px.view))
-    out = torch.zeros(px.count, 3, dtype=gb.dtype)
-    for light in delta_lights(scene):
-        wi_w, e, _ = incident(light, px.position)
-        ok = lit_side(frame, px.geometric_normal, wi_w)
-        wi = turn(frame.to_local(wi_w))
-        for sel, model, params in object_groups(scene, px, gb.dtype):
-            out[sel] += torch.where(ok[sel, None], model.eval(wi[sel], wo[sel], params) * e[sel].to(gb.dtype), 0.0)
-    return px.scatter(out)
+    return px.scatter(shade_delta(gb, scene, lambda wi, wo, lit: eval_scene_brdf(groups, turn(wi), turn(wo))))
 
 
 def test_the_highlight_follows_the_tangent(probe):
@@ -85,17 +74,6 @@ def test_converges_along_the_resolution(probe):
     assert errs[-1] < errs[0] / 1000                         # measured 5.4e-3 -> 9e-8
 
 
-def test_single_and_batched_cameras_agree():
-    spec = read_yaml(PROBE)
-    scene = sl.load_scene(spec)
-    both = shade(scene, sl.rasterize(scene, 32, 24))
-    for b in range(2):
-        one = copy.deepcopy(spec)
-        one["cameras"] = [spec["cameras"][b]]
-        s1 = sl.load_scene(one)
-        assert torch.allclose(shade(s1, sl.rasterize(s1, 32, 24))[0], both[b], rtol=1e-6, atol=1e-7)
-
-
 @pytest.mark.parametrize("exponent,intensity", [(1.0, 1e-6), (1e4, 1e6), (300.0, 1.0)])
 def test_stress_inputs_stay_finite(exponent, intensity):
     """Grazing light and view, exponents 1 to 1e4, intensities 1e-6 to 1e6; a sphere seen at its pole,
@@ -111,45 +89,13 @@ def test_stress_inputs_stay_finite(exponent, intensity):
                        {"position": [1.2, 3.0, 0.5001], "look_at": [1.2, 0.3, 0.5]}]
     scene = sl.load_scene(spec)
     gb = sl.rasterize(scene, 32, 24)
-    for p in ("float32", "fp16", "8bit"):
+    for p in ("fp32", "fp16", "8bit"):
         img = shade(scene, gb, resolution=16, precision=p)
         assert torch.isfinite(img).all() and (img >= 0).all()
     g64 = sl.rasterize(scene, 32, 24, dtype=torch.float64)
     a, b = shade(scene, gb, resolution=64), shade(scene, g64, resolution=64)
     assert b.dtype == torch.float64
     assert relmse(a, b, gb.mask) < 1e-6
-
-
-def test_dynamic_lighting_reuses_the_precompute(probe):
-    scene, gb, _ = probe
-    tech = technique("heidrich_seidel_banks")
-    state = tech.precompute(scene)
-    moved = scene.with_spec(lights=[{"type": "point", "position": [-2.0, 1.5, 1.0], "intensity": [8, 8, 8]}])
-    assert tech.precompute_inputs(moved) == tech.precompute_inputs(scene)
-    gb2 = sl.rasterize(moved, W, H)
-    img = tech.shade(gb2, moved, state)
-    assert relmse(img, exact(gb2, moved), gb2.mask) < 5e-5   # the static probe's bound
-    assert relmse(img, tech.shade(gb, scene, state), gb.mask) > 1e-2
-
-
-def test_unsupported_scenes_say_why():
-    tech = technique("heidrich_seidel_banks")
-    spec = read_yaml(PROBE)
-    other = copy.deepcopy(spec)
-    other["objects"][1]["material"] = {"type": "lambert"}
-    assert "banks" in tech.supports(sl.load_scene(other))
-    tex = copy.deepcopy(spec)
-    tex["objects"][0]["material"]["exponent"] = {"type": "checker", "values": [10, 40], "tiling": [4, 4]}
-    assert "textured" in tech.supports(sl.load_scene(tex))
-    env = copy.deepcopy(spec)
-    env["lights"] = [{"type": "environment", "map": {"type": "constant"}}]
-    assert "environment" in tech.supports(sl.load_scene(env))
-
-
-@pytest.mark.parametrize("field,value", [("resolution", 0), ("precision", "fp8")])
-def test_bad_parameters_name_the_field(field, value):
-    with pytest.raises(ValueError, match=field):
-        technique("heidrich_seidel_banks", **{field: value})
 
 
 @pytest.mark.slow

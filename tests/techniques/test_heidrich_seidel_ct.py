@@ -1,6 +1,5 @@
 """heidrich_seidel_ct: two 2D tables converge to the exact Cook-Torrance; precision and D axis matter."""
 
-import copy
 from pathlib import Path
 
 import pytest
@@ -81,8 +80,8 @@ def test_conductor_fresnel_is_tabulated_too():
 def test_precision_ordering(probe):
     scene, gb, _ = probe
     ex = exact(gb, scene)
-    e = {p: relmse(shade(scene, gb, resolution=256, precision=p), ex, gb.mask) for p in ("float32", "fp16", "8bit")}
-    assert e["float32"] <= e["fp16"] * 1.05 + 1e-10        # fp16 rounding adds (~1e-8 here)
+    e = {p: relmse(shade(scene, gb, resolution=256, precision=p), ex, gb.mask) for p in ("fp32", "fp16", "8bit")}
+    assert e["fp32"] <= e["fp16"] * 1.05 + 1e-10        # fp16 rounding adds (~1e-8 here)
     assert e["8bit"] > 10 * e["fp16"]                        # 8 bits: 1/255 of the peak D (measured ~2e-4 vs 1e-6)
 
 
@@ -92,17 +91,6 @@ def test_sqrt_axis_resolves_a_sharp_lobe_that_the_naive_axis_cannot():
     ex = exact(gb, scene)
     e = {d: relmse(shade(scene, gb, resolution=64, d_param=d), ex, gb.mask) for d in ("sqrt", "theta", "cos")}
     assert e["sqrt"] < e["cos"] / 100 and e["theta"] < e["cos"] / 100     # measured ~1e5 times better
-
-
-def test_single_and_batched_cameras_agree():
-    spec = read_yaml(PROBE)
-    scene = sl.load_scene(spec)
-    both = shade(scene, sl.rasterize(scene, 32, 24))
-    for b in range(2):
-        one = copy.deepcopy(spec)
-        one["cameras"] = [spec["cameras"][b]]
-        s1 = sl.load_scene(one)
-        assert torch.allclose(shade(s1, sl.rasterize(s1, 32, 24))[0], both[b], rtol=1e-6, atol=1e-7)
 
 
 def test_float32_and_float64_agree(probe):
@@ -125,47 +113,12 @@ def test_stress_inputs_stay_finite(m, intensity):
     spec["cameras"] = [{"position": [0, 0.02, 3], "look_at": [0, 0.0, 0]}, {"position": [0, 3, 0.01]}]
     scene = sl.load_scene(spec)
     gb = sl.rasterize(scene, 32, 24)
-    for p in ("float32", "fp16", "8bit"):
+    for p in ("fp32", "fp16", "8bit"):
         img = shade(scene, gb, resolution=16, precision=p)
         assert torch.isfinite(img).all() and (img >= 0).all()
     g64 = sl.rasterize(scene, 32, 24, dtype=torch.float64)
     a, b = shade(scene, gb, resolution=64), shade(scene, g64, resolution=64)
     assert relmse(a, b, gb.mask) < 1e-6
-
-
-def test_dynamic_lighting_reuses_the_precompute(probe):
-    scene, gb, _ = probe
-    tech = technique("heidrich_seidel_ct")
-    state = tech.precompute(scene)
-    moved = scene.with_spec(lights=[{"type": "point", "position": [-2.0, 1.5, 1.0], "intensity": [8, 8, 8]}])
-    assert tech.precompute_inputs(moved) == tech.precompute_inputs(scene)
-    assert "lights" not in tech.precompute_inputs(scene)["scene"]
-    gb2 = sl.rasterize(moved, W, H)
-    img = tech.shade(gb2, moved, state)
-    # the same table error as the static probe's (bound and reason: test_error_bound_against_the_reference)
-    assert relmse(img, exact(gb2, moved), gb2.mask) < 3e-4
-    assert relmse(img, tech.shade(gb, scene, state), gb.mask) > 1e-2      # the light did move
-
-
-def test_unsupported_scenes_say_why():
-    tech = technique("heidrich_seidel_ct")
-    spec = read_yaml(PROBE)
-    other = copy.deepcopy(spec)
-    other["objects"][2]["material"] = {"type": "lambert"}
-    assert "cook_torrance" in tech.supports(sl.load_scene(other))
-    tex = copy.deepcopy(spec)
-    tex["objects"][0]["material"]["roughness"] = {"type": "checker", "values": [0.1, 0.4], "tiling": [4, 4]}
-    assert "textured" in tech.supports(sl.load_scene(tex))
-    env = copy.deepcopy(spec)
-    env["lights"] = [{"type": "environment", "map": {"type": "constant"}}]
-    assert "environment" in tech.supports(sl.load_scene(env))
-
-
-@pytest.mark.parametrize("field,value", [("resolution", 1), ("resolution", 2.5), ("precision", "int4"),
-                                         ("d_param", "log")])
-def test_bad_parameters_name_the_field(field, value):
-    with pytest.raises(ValueError, match=field):
-        technique("heidrich_seidel_ct", **{field: value})
 
 
 @pytest.mark.slow
@@ -176,8 +129,8 @@ def test_full_resolution_and_precision_range(m):
     ex = exact(gb, scene)
     res = (8, 16, 32, 64, 128, 256, 512)
     errs = {p: [relmse(shade(scene, gb, resolution=r, precision=p), ex, gb.mask) for r in res]
-            for p in ("float32", "fp16", "8bit")}
-    f32 = errs["float32"]
+            for p in ("fp32", "fp16", "8bit")}
+    f32 = errs["fp32"]
     for a, b in zip(f32, f32[1:]):
         assert b <= a * 1.0001 + 1e-12
     assert f32[-1] < f32[0] / 1e4

@@ -1,7 +1,7 @@
 """heightfield_interreflection (§6.4.3, [25], survey Fig. 10): no bounce on a flat field, the one-bounce
 light converging along the number of directions against the reference's ``bounces: 1`` on a deep
-Lambertian height field, a bounded error, dynamic lighting, the bump-map case agreeing with its displaced
-twin, batched, finite on stress inputs."""
+Lambertian height field, a bounded error (at a moved light too), the bump-map case agreeing with its
+displaced twin, finite on stress inputs."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ import yaml
 
 import shadelab as sl
 from shadelab.reference.renderer import render_reference
-from techniques._heightfield import height_fields
+from techniques._horizon import height_fields
 from techniques.heightfield_interreflection import sphere_directions
 from techniques.registry import technique
 
@@ -132,14 +132,14 @@ def test_error_bound_against_the_one_bounce_reference():
     assert abs(float(img[fg].mean() / ref.radiance[fg].mean()) - 1.0) < 0.03
 
 
-def test_dynamic_lighting_reuses_the_precompute():
-    """Moving the light keeps the cache key; the old scattering textures gather the new light's bounce:
-    bounce-only relMSE measured 0.0042 (whole image 0.062); bound x1.5."""
+def test_the_old_state_gathers_a_moved_lights_bounce():
+    """The scattering textures do not depend on the light (the protocol suite checks the key and the
+    state): computed at the probe's light, they gather another light's bounce: bounce-only relMSE
+    measured 0.0042 (whole image 0.062); bound x1.5."""
     scene = _probe()[0]
     tech, state = _state(directions=64)
     moved = scene.with_spec(lights=[{"type": "directional", "direction": [0.6, -0.5, -0.6],
                                      "irradiance": [3.0, 3.0, 3.0]}])
-    assert tech.precompute_inputs(moved) == tech.precompute_inputs(scene)
     gb = sl.rasterize(moved, W, H)
     ref = render_reference(moved, gb, spp=128)
     direct = render_reference(moved.with_spec(bounces=0), gb, spp=8)
@@ -150,19 +150,6 @@ def test_dynamic_lighting_reuses_the_precompute():
 
 
 MOVED_BOUNCE = 0.0042      # measured, 48 x 36, 128 spp
-
-
-def test_single_and_batched_cameras_agree():
-    scene, gb, _, _ = _probe()
-    tech, state = _state(directions=8)
-    both = tech.shade(gb, scene, state)
-    spec = probe_spec()
-    for b in range(2):
-        one = copy.deepcopy(spec)
-        one["cameras"] = [spec["cameras"][b]]
-        s1 = sl.load_scene(one)
-        img = tech.shade(sl.rasterize(s1, W, H), s1, state)[0]
-        assert torch.allclose(img, both[b], rtol=1e-5, atol=1e-7)
 
 
 def test_bump_map_case_matches_its_displaced_twin():
@@ -225,17 +212,3 @@ def test_stress_inputs_stay_finite_and_float64_agrees():
         assert img64.dtype == torch.float64
         scale = img64.abs().max().clamp_min(1e-30)
         assert float((img.double() - img64).abs().max() / scale) < 1e-4
-
-
-def test_unsupported_scenes_and_bad_parameters_say_why():
-    tech = technique("heightfield_interreflection")
-    spheres = {"objects": [{"geometry": {"type": "sphere"}}],
-               "lights": [{"type": "point", "position": [2, 2, 2]}], "cameras": [{"position": [0, 0, 3]}]}
-    assert "heightfield" in tech.supports(sl.load_scene(spheres))
-    env = probe_spec()
-    env["lights"] = [{"type": "environment", "map": {"type": "constant"}}]
-    assert "environment" in tech.supports(sl.load_scene(env))
-    assert "bounces" in tech.supports(sl.load_scene({**probe_spec(), "bounces": 0}))
-    for bad in ({"directions": 0}, {"resolution": 1}, {"azimuths": 1}):
-        with pytest.raises(ValueError, match=next(iter(bad))):
-            technique("heightfield_interreflection", **bad)

@@ -1,13 +1,11 @@
 """homomorphic_factorization (§6.2.3, [51]): exact product forms recovered, convergence in resolution,
-error against the reference, reciprocal and non-reciprocal forms, batching, stress inputs, dynamic
-lighting, supports().
+error against the reference, reciprocal and non-reciprocal forms, stress inputs.
 
 Probe scenes: configs/scenes/factor_glossy_spheres.yaml and configs/scenes/factor_anisotropic.yaml at
 40 x 30; point and directional lights without shadows, so the reference has zero variance and every
 error is the factorisation's own.
 """
 
-import copy
 import functools
 from pathlib import Path
 
@@ -16,7 +14,6 @@ import torch
 
 import shadelab as sl
 from shadelab.reference.renderer import render_reference
-from shadelab.scene import read_yaml
 from techniques.common import direct_delta
 from techniques.registry import technique
 
@@ -116,21 +113,6 @@ def test_full_resolution_range():
     assert fits[0] > fits[1] > fits[2], fits
 
 
-def test_single_and_batched_cameras_agree():
-    scene, gb, _ = _probe(GLOSSY)
-    tech = technique(KEY, resolution=8)
-    state = _state(GLOSSY, 8)
-    both = tech.shade(gb, scene, state)
-    assert both.shape == (2, H, W, 3) and both.dtype == torch.float32
-    assert (both[~gb.mask] == 0).all()
-    spec = read_yaml(GLOSSY)
-    for b in range(2):
-        one = copy.deepcopy(spec)
-        one["cameras"] = [spec["cameras"][b]]
-        s1 = sl.load_scene(one, base_dir=GLOSSY.parent)
-        assert torch.allclose(tech.shade(sl.rasterize(s1, W, H), s1, state)[0], both[b], rtol=1e-5, atol=1e-7)
-
-
 def test_stress_inputs_finite_and_float64_agrees():
     """Grazing light and view, exponents 1..1e4, roughness 1e-3..1, intensities 1e-6..1e6."""
     grazing = [{"type": "point", "position": [3, 0, 0.01], "intensity": [1, 1, 1]},
@@ -155,35 +137,6 @@ def test_stress_inputs_finite_and_float64_agrees():
                 img64 = tech.shade(sl.rasterize(scene, 24, 24, dtype=torch.float64), scene, state)
                 assert img64.dtype == torch.float64
                 assert torch.allclose(img.double(), img64, rtol=1e-3, atol=1e-6 * float(img64.max()))
-
-
-def test_dynamic_lighting_reuses_the_precompute():
-    scene, _, _ = _probe(GLOSSY)
-    tech = technique(KEY, resolution=8)
-    spec = read_yaml(GLOSSY)
-    spec["lights"][0]["position"] = [-2.5, 1.0, 2.0]
-    moved = sl.load_scene(spec, base_dir=GLOSSY.parent)
-    assert tech.precompute_inputs(moved) == tech.precompute_inputs(scene)
-    gb2 = sl.rasterize(moved, W, H)
-    img = tech.shade(gb2, moved, _state(GLOSSY, 8))
-    assert torch.equal(img, tech.shade(gb2, moved, tech.precompute(moved)))
-    assert relmse(img, render_reference(moved, gb2, spp=64, replicas=8), gb2.mask) < 0.15   # 0.069 before the move
-
-
-def test_unsupported_scenes_say_why():
-    tech = technique(KEY)
-    tex = sphere_scene({"type": "lambert", "kd": {"type": "checker", "values": [0.2, 0.8], "tiling": [4, 4]}})
-    assert "textured" in tech.supports(sl.load_scene(tex))
-    assert "mirror" in tech.supports(sl.load_scene(sphere_scene({"type": "mirror"})))
-    env = sphere_scene({"type": "lambert"}, lights=[{"type": "environment", "map": {"type": "constant"}}])
-    assert "environment" in tech.supports(sl.load_scene(env))
-    assert tech.supports(_probe(ANISO)[0]) is None
-
-
-def test_bad_parameters_name_the_field():
-    for value in (1, 0, 1000, 2.5, "16"):
-        with pytest.raises(ValueError, match="resolution"):
-            technique(KEY, resolution=value)
 
 
 def test_degenerate_local_directions_stay_finite():

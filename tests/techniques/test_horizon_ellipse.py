@@ -1,11 +1,10 @@
 """horizon_ellipse (§6.4.2, [25]): exact where the projected horizon is an ellipse, saturating along its
 resolution at the ellipse's own fitting error, bounded error against the shadowed reference on a displaced
-height field, dynamic lighting, bump-map shadows against a ray-march oracle, batched, finite on stress
+height field (at a moved light too), bump-map shadows against a ray-march oracle, finite on stress
 inputs. The measured finding: at grazing light the ellipse misclassifies far more than horizon maps."""
 
 from __future__ import annotations
 
-import copy
 import functools
 import math
 from pathlib import Path
@@ -17,7 +16,7 @@ import yaml
 import shadelab as sl
 from shadelab.geometry.rays import RayScene
 from shadelab.reference.renderer import render_reference
-from techniques._heightfield import height_fields, light_local, march_horizons, texel_surface, texel_uv
+from techniques._horizon import height_fields, light_local, march_horizons, texel_surface, texel_uv
 from techniques.horizon_ellipse import conic, fit_ellipses
 from techniques.registry import technique
 
@@ -143,32 +142,19 @@ def test_resolution_saturates_at_the_fitting_error():
     assert max(errs[1:]) <= 1.02 * min(errs[1:]), errs
 
 
-def test_dynamic_lighting_reuses_the_precompute():
-    """Moving the light keeps the cache key; the old state shades the new light (20 degrees): measured
-    relMSE 0.344 against 0.539 unshadowed; bound 0.40 and below 0.75 x unshadowed."""
+def test_error_bound_at_a_moved_light():
+    """The state computed at the probe's light shades another light (20 degrees up) within a bound:
+    measured relMSE 0.344 against 0.539 unshadowed; bound 0.40 and below 0.75 x unshadowed. (That the
+    key and the state do not change with the light: the protocol suite.)"""
     scene = _probe()[0]
     tech, state = _state(resolution=64)
     moved = scene.with_spec(lights=[{"type": "directional", "direction": [0.7, -0.35, -0.6],
                                      "irradiance": [3.0, 3.0, 3.0]}])
-    assert tech.precompute_inputs(moved) == tech.precompute_inputs(scene)
     gb = sl.rasterize(moved, W, H)
     ref = render_reference(moved, gb, spp=8)
     uns = render_reference(moved.with_spec(shadows=False), gb, spp=8)
     err = relmse(tech.shade(gb, moved, state), ref, gb.mask)
     assert err < 0.40 and err < 0.75 * relmse(uns.radiance, ref, gb.mask)
-
-
-def test_single_and_batched_cameras_agree():
-    scene, gb, _, _ = _probe()
-    tech, state = _state(resolution=16)
-    both = tech.shade(gb, scene, state)
-    spec = probe_spec()
-    for b in range(2):
-        one = copy.deepcopy(spec)
-        one["cameras"] = [spec["cameras"][b]]
-        s1 = sl.load_scene(one)
-        img = tech.shade(sl.rasterize(s1, W, H), s1, state)[0]
-        assert torch.allclose(img, both[b], rtol=1e-6, atol=1e-7)
 
 
 def test_bump_map_shadows_against_a_ray_march_oracle():
@@ -226,19 +212,6 @@ def test_stress_inputs_stay_finite_and_float64_agrees():
         assert img64.dtype == torch.float64
         scale = img64.abs().max().clamp_min(1e-30)
         assert float((img.double() - img64).abs().max() / scale) < 1e-4
-
-
-def test_unsupported_scenes_and_bad_parameters_say_why():
-    tech = technique("horizon_ellipse")
-    spheres = {"objects": [{"geometry": {"type": "sphere"}}],
-               "lights": [{"type": "point", "position": [2, 2, 2]}], "cameras": [{"position": [0, 0, 3]}]}
-    assert "heightfield" in tech.supports(sl.load_scene(spheres))
-    env = probe_spec()
-    env["lights"] = [{"type": "environment", "map": {"type": "constant"}}]
-    assert "environment" in tech.supports(sl.load_scene(env))
-    for bad in ({"resolution": 0}, {"fit_azimuths": 3}, {"precision": "int4"}):
-        with pytest.raises(ValueError, match=next(iter(bad))):
-            technique("horizon_ellipse", **bad)
 
 
 @pytest.mark.slow

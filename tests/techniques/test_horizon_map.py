@@ -1,10 +1,9 @@
 """horizon_map (§6.4.2, [70]): exact where the horizon is sampled, convergent in K, bounded error against
-the shadowed reference on a displaced height field, dynamic lighting, bump-map shadows against a
-brute-force ray-march oracle, batched, finite on stress inputs."""
+the shadowed reference on a displaced height field (at a moved light too), bump-map shadows against a
+brute-force ray-march oracle, finite on stress inputs."""
 
 from __future__ import annotations
 
-import copy
 import functools
 import math
 from pathlib import Path
@@ -16,7 +15,7 @@ import yaml
 import shadelab as sl
 from shadelab.geometry.rays import RayScene
 from shadelab.reference.renderer import render_reference
-from techniques._heightfield import height_fields, horizon_visibility, light_local, texel_surface, texel_uv
+from techniques._horizon import height_fields, horizon_visibility, light_local, texel_surface, texel_uv
 from techniques.registry import technique
 
 SCENES = Path(__file__).resolve().parents[2] / "configs" / "scenes"
@@ -119,33 +118,19 @@ def test_convergence_in_azimuths():
     assert errs[-1] < 0.5 * errs[0], errs
 
 
-def test_dynamic_lighting_reuses_the_precompute():
-    """Moving the light keeps the cache key (precompute reads no lights) and the old state shades the
-    new light within a bound (measured 0.062 at K = 32: this light's shadows are longer; bound 0.09,
-    x1.5)."""
+def test_error_bound_at_a_moved_light():
+    """The state computed at the probe's light shades another light within a bound (measured 0.062 at
+    K = 32: this light's shadows are longer; bound 0.09, x1.5). (That the key and the state do not
+    change with the light: the protocol suite.)"""
     scene, _, _, _ = _probe()
     tech, state = _state("probe", azimuths=32)
     moved = scene.with_spec(lights=[{"type": "directional", "direction": [0.7, -0.35, -0.6],
                                      "irradiance": [3.0, 3.0, 3.0]}])
-    assert tech.precompute_inputs(moved) == tech.precompute_inputs(scene)
     gb = sl.rasterize(moved, W, H)
     ref = render_reference(moved, gb, spp=8)
     uns = render_reference(moved.with_spec(shadows=False), gb, spp=8)
     err = relmse(tech.shade(gb, moved, state), ref, gb.mask)
     assert err < 0.09 and err < 0.3 * relmse(uns.radiance, ref, gb.mask)
-
-
-def test_single_and_batched_cameras_agree():
-    scene, gb, _, _ = _probe()
-    tech, state = _state("probe", azimuths=8)
-    both = tech.shade(gb, scene, state)
-    spec = probe_spec()
-    for b in range(2):
-        one = copy.deepcopy(spec)
-        one["cameras"] = [spec["cameras"][b]]
-        s1 = sl.load_scene(one)
-        img = tech.shade(sl.rasterize(s1, W, H), s1, state)[0]
-        assert torch.allclose(img, both[b], rtol=1e-6, atol=1e-7)
 
 
 def _oracle_shadow(tex, amplitude, uv, d_uvh, step):
@@ -221,19 +206,6 @@ def test_stress_inputs_stay_finite_and_float64_agrees():
         scene = sl.load_scene(spec)
         img = tech.shade(sl.rasterize(scene, 32, 24), scene, tech.precompute(scene))
         assert torch.isfinite(img).all() and (img >= 0).all()
-
-
-def test_unsupported_scenes_and_bad_parameters_say_why():
-    tech = technique("horizon_map")
-    spheres = {"objects": [{"geometry": {"type": "sphere"}}],
-               "lights": [{"type": "point", "position": [2, 2, 2]}], "cameras": [{"position": [0, 0, 3]}]}
-    assert "heightfield" in tech.supports(sl.load_scene(spheres))
-    env = probe_spec()
-    env["lights"] = [{"type": "environment", "map": {"type": "constant"}}]
-    assert "environment" in tech.supports(sl.load_scene(env))
-    for bad in ({"azimuths": 0}, {"resolution": 1}, {"precision": "4bit"}):
-        with pytest.raises(ValueError, match=next(iter(bad))):
-            technique("horizon_map", **bad)
 
 
 @pytest.mark.slow

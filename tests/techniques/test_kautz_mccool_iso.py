@@ -1,5 +1,5 @@
-"""kautz_mccool_iso (survey §7.3.4, Eq. 24-28): exact case, convergence, reference bound, batching,
-stress, supports."""
+"""kautz_mccool_iso (survey §7.3.4, Eq. 24-28): exact case, convergence, reference bound,
+stress inputs."""
 
 import copy
 import functools
@@ -107,16 +107,6 @@ def test_two_d_lobes_approach_three_d_fit():
     assert not torch.allclose(fe[0], fe[2])                     # the channels differ (coloured f0)
 
 
-def test_single_and_batched_cameras_agree():
-    scene = _scene()
-    tech = technique("kautz_mccool_iso", resolution=8, slices=4)
-    state = tech.precompute(scene)
-    both = tech.shade(sl.rasterize(scene, 24, 18), scene, state)
-    for b in range(2):
-        s1 = _scene(cameras=[SCENE["cameras"][b]])
-        assert torch.allclose(tech.shade(sl.rasterize(s1, 24, 18), s1, state)[0], both[b], rtol=1e-5, atol=1e-6)
-
-
 @pytest.mark.parametrize("material,scale", [
     ({"type": "blinn_phong", "exponent": 1.0}, 1e-6), ({"type": "blinn_phong", "exponent": 1e4}, 1e6),
     ({"type": "cook_torrance", "roughness": 1e-3}, 1.0), ({"type": "cook_torrance", "roughness": 1.0}, 1e6)])
@@ -135,24 +125,6 @@ def test_stress_inputs_stay_finite_and_dtypes_agree(material, scale):
     assert img32.dtype == torch.float32 and img64.dtype == torch.float64
     assert torch.isfinite(img32).all() and (img32 >= 0).all()
     assert torch.allclose(img32.double(), img64, rtol=1e-3, atol=1e-5 * scale)
-
-
-def test_unsupported_scenes_say_why():
-    tech = technique("kautz_mccool_iso")
-    spec = copy.deepcopy(SCENE)
-    spec["objects"][0]["material"] = {"type": "banks"}
-    assert "banks" in tech.supports(sl.load_scene(spec))
-    spec["objects"][0]["material"] = {"type": "ward", "alpha_x": 0.1, "alpha_y": 0.3}
-    assert "anisotropic" in tech.supports(sl.load_scene(spec))
-    spec = copy.deepcopy(SCENE)
-    spec["lights"] = [{"type": "point", "position": [1, 2, 3], "intensity": [1, 1, 1]}]
-    assert "environment" in tech.supports(sl.load_scene(spec))
-    with pytest.raises(ValueError, match="variant"):
-        technique("kautz_mccool_iso", variant="4d")
-    with pytest.raises(ValueError, match="lobes"):
-        technique("kautz_mccool_iso", variant="3d", lobes=2)
-    with pytest.raises(ValueError, match="resolution"):
-        technique("kautz_mccool_iso", resolution=1)
 
 
 @pytest.mark.slow

@@ -1,6 +1,5 @@
 """kautz_seidel_sv: shift-variant, anisotropic, bumped analytic BRDFs with pow/exp tables converge to the models."""
 
-import copy
 from pathlib import Path
 
 import pytest
@@ -66,8 +65,8 @@ def test_converges_to_the_exact_models_with_resolution(probe):
 def test_precision_ordering(probe):
     scene, gb, _ = probe
     ex = exact(gb, scene)
-    e = {p: relmse(shade(scene, gb, resolution=256, precision=p), ex, gb.mask) for p in ("float32", "fp16", "8bit")}
-    assert e["float32"] <= e["fp16"] * 1.05 + 1e-10
+    e = {p: relmse(shade(scene, gb, resolution=256, precision=p), ex, gb.mask) for p in ("fp32", "fp16", "8bit")}
+    assert e["fp32"] <= e["fp16"] * 1.05 + 1e-10
     assert e["8bit"] > 10 * e["fp16"]
 
 
@@ -106,17 +105,6 @@ def test_bump_mapping_uses_the_perturbed_normal(probe):
     assert relmse(img, shade(flat, gbf), ward) > 1e-3
 
 
-def test_single_and_batched_cameras_agree():
-    spec = read_yaml(PROBE)
-    scene = sl.load_scene(spec)
-    both = shade(scene, sl.rasterize(scene, 32, 24))
-    for b in range(2):
-        one = copy.deepcopy(spec)
-        one["cameras"] = [spec["cameras"][b]]
-        s1 = sl.load_scene(one)
-        assert torch.allclose(shade(s1, sl.rasterize(s1, 32, 24))[0], both[b], rtol=1e-6, atol=1e-7)
-
-
 @pytest.mark.parametrize("expo,alpha,intensity", [(1.0, 1.0, 1e-6), (1e4, 1e-3, 1e6), (300.0, 0.05, 1.0)])
 def test_stress_inputs_stay_finite(expo, alpha, intensity):
     """Grazing light and view, exponents 1 to 1e4, Ward roughness 1e-3 to 1, intensities 1e-6 to 1e6; the
@@ -131,7 +119,7 @@ def test_stress_inputs_stay_finite(expo, alpha, intensity):
     spec["cameras"] = [{"position": [0, 0.02, 3], "look_at": [0, 0.0, 0]}, {"position": [0.8, 3.0, 0.4501]}]
     scene = sl.load_scene(spec)
     gb = sl.rasterize(scene, 32, 24)
-    for p in ("float32", "fp16", "8bit"):
+    for p in ("fp32", "fp16", "8bit"):
         img = shade(scene, gb, resolution=16, precision=p)
         assert torch.isfinite(img).all() and (img >= 0).all()
     g64 = sl.rasterize(scene, 32, 24, dtype=torch.float64)
@@ -144,23 +132,6 @@ def test_float32_and_float64_agree(probe):
     scene, gb, _ = probe
     g64 = sl.rasterize(scene, W, H, dtype=torch.float64)
     assert relmse(shade(scene, gb), shade(scene, g64), gb.mask) < 1e-9
-
-
-def test_unsupported_scenes_say_why():
-    tech = technique("kautz_seidel_sv")
-    spec = read_yaml(PROBE)
-    other = copy.deepcopy(spec)
-    other["objects"][3]["material"] = {"type": "cook_torrance"}
-    assert "cook_torrance" in tech.supports(sl.load_scene(other))
-    env = copy.deepcopy(spec)
-    env["lights"] = [{"type": "environment", "map": {"type": "constant"}}]
-    assert "environment" in tech.supports(sl.load_scene(env))
-
-
-@pytest.mark.parametrize("field,value", [("resolution", 1), ("precision", "float16")])
-def test_bad_parameters_name_the_field(field, value):
-    with pytest.raises(ValueError, match=field):
-        technique("kautz_seidel_sv", **{field: value})
 
 
 @pytest.mark.slow

@@ -1,6 +1,6 @@
 """latta_kolb (§7.3.5, [44]): homomorphic factorisation of Eq. 29's 4D map into P(n) Q(r) S(v); exact
 for a Lambertian material (one factor), the factorisation error reported, bounded error against the
-reference, batched, finite on stress inputs."""
+reference, finite on stress inputs."""
 
 import copy
 
@@ -118,18 +118,6 @@ def test_elevation_factor_lowers_the_error(probe):
     assert errs[1] < 0.85 * errs[0], errs
 
 
-def test_single_and_batched_cameras_agree():
-    scene = sl.load_scene(PROBE)
-    tech = technique("latta_kolb", resolution=4, views=42, samples=8, grid=(16, 8))
-    state = tech.precompute(scene)
-    both = tech.shade(sl.rasterize(scene, 24, 18), scene, state)
-    for b in range(2):
-        one = copy.deepcopy(PROBE)
-        one["cameras"] = [PROBE["cameras"][b]]
-        s1 = sl.load_scene(one)
-        assert torch.allclose(tech.shade(sl.rasterize(s1, 24, 18), s1, state)[0], both[b], rtol=1e-5, atol=1e-6)
-
-
 @pytest.mark.parametrize("material,scale", [
     ({"type": "cook_torrance", "kd": 0.1, "ks": 0.8, "roughness": 1e-3, "f0": [1, 1, 1]}, 1e6),
     ({"type": "cook_torrance", "kd": 0.0, "ks": 0.8, "roughness": 1.0, "f0": [1, 1, 1]}, 1e-6),
@@ -149,38 +137,6 @@ def test_stress_inputs_stay_finite_and_float64_agrees(material, scale):
     img64 = tech.shade(sl.rasterize(scene, 24, 16, dtype=F64), scene, state)
     assert torch.isfinite(img32).all() and (img32 >= 0).all() and img64.dtype == F64
     assert torch.allclose(img32.double(), img64, rtol=1e-4, atol=1e-4 * scale)
-
-
-def test_unsupported_scenes_say_why():
-    tech = technique("latta_kolb")
-    cases = [({"lights": [{"type": "directional", "direction": [0, -1, 0]}]}, "environment light"),
-             ({"objects": [dict(PROBE["objects"][0], material={"type": "ward", "alpha_x": 0.1, "alpha_y": 0.3})]},
-              "not isotropic"),
-             ({"objects": [dict(PROBE["objects"][0], material={"type": "mirror"})]}, "delta")]
-    for change, word in cases:
-        spec = copy.deepcopy(PROBE)
-        spec.update(copy.deepcopy(change))
-        reason = tech.supports(sl.load_scene(spec))
-        assert reason is not None and word in reason, (change, reason)
-    assert tech.supports(sl.load_scene(PROBE)) is None
-
-
-def test_bad_parameters_name_the_field():
-    for bad, field in (({"resolution": 0}, "resolution"), ({"views": 7}, "views"), ({"samples": 1}, "samples"),
-                       ({"smoothness": -1.0}, "smoothness"), ({"grid": (8, 1)}, "grid"),
-                       ({"elevation_factor": "yes"}, "elevation_factor")):
-        with pytest.raises(ValueError, match=field):
-            technique("latta_kolb", **bad)
-
-
-def test_static_light_reads_lights():
-    """Static lighting (Figure 11: no dynamic lighting): moving the light changes the cache key."""
-    tech = technique("latta_kolb")
-    scene = sl.load_scene(PROBE)
-    moved = copy.deepcopy(PROBE)
-    moved["lights"][0]["rotate_deg"] = 30
-    assert "lights" in tech.reads
-    assert tech.precompute_inputs(scene) != tech.precompute_inputs(sl.load_scene(moved))
 
 
 @pytest.mark.slow

@@ -1,6 +1,6 @@
 """mcallister_lafortune_env (§7.3.7, Eq. 33-37): the (n.l)-out approximation measured against its closed
 form, convergence in the number of exponent levels, anisotropic and shift-variant probes against the
-reference, batching, stress inputs, supports()."""
+reference, stress inputs."""
 
 import copy
 import math
@@ -172,19 +172,6 @@ def test_shift_variant_probe_error_bound():
     assert rel1 > 3 * rel2
 
 
-def test_single_and_batched_cameras_agree():
-    spec = sl.load_scene(str(ANISO)).spec
-    scene = sl.load_scene(spec)
-    tech = technique("mcallister_lafortune_env", levels=2, resolution=8)
-    state = tech.precompute(scene)
-    both = tech.shade(sl.rasterize(scene, 32, 24), scene, state)
-    for b in range(2):
-        one = copy.deepcopy(spec)
-        one["cameras"] = [spec["cameras"][b]]
-        s1 = sl.load_scene(one)
-        assert torch.allclose(tech.shade(sl.rasterize(s1, 32, 24), s1, state)[0], both[b], rtol=1e-5, atol=1e-6)
-
-
 # --------------------------------------------------------------------------------- stress, dtypes
 
 @pytest.mark.parametrize("n,c,scale", [(1.0, (-1.0, -1.0, 1.0), 1e-6), (1e4, (-1.02, -0.9, 1.01), 1e6),
@@ -227,22 +214,6 @@ def test_tangent_parallel_to_the_normal_stays_finite(monkeypatch):
     tech = technique("mcallister_lafortune_env", levels=1, resolution=8)
     img = tech.shade(sl.rasterize(scene, 24, 24), scene, tech.precompute(scene))
     assert torch.isfinite(img).all() and (img >= 0).all() and img.max() > 0
-
-
-def test_unsupported_scenes_say_why():
-    tech = technique("mcallister_lafortune_env")
-    base = sl.load_scene(str(ANISO)).spec
-    assert tech.supports(sl.load_scene(base)) is None
-    other = copy.deepcopy(base)
-    other["objects"][0]["material"] = {"type": "phong"}
-    assert "phong" in tech.supports(sl.load_scene(other))
-    point = copy.deepcopy(base)
-    point["lights"] = [{"type": "point", "position": [2, 2, 2], "intensity": [5, 5, 5]}]
-    assert "environment" in tech.supports(sl.load_scene(point))
-    with pytest.raises(ValueError, match="levels"):
-        technique("mcallister_lafortune_env", levels=0)
-    with pytest.raises(ValueError, match="parameterization"):
-        technique("mcallister_lafortune_env", parameterization="octahedral")
 
 
 # ----------------------------------------------------------------------------------------- slow

@@ -1,5 +1,5 @@
 """mcallister_sbrdf (§6.3.2 [50]): per-texel Lafortune fits reproduce Lafortune materials, never get worse
-with more lobes, score against the reference on a shift-variant anisotropic probe, batch, stay finite."""
+with more lobes, score against the reference on a shift-variant anisotropic probe, stay finite."""
 
 import copy
 from pathlib import Path
@@ -107,18 +107,6 @@ def test_anisotropy_is_fitted_on_the_tangent_axes():
     assert torch.allclose(a[[1, 0, 2]].abs(), b.abs(), rtol=3e-3)
 
 
-def test_single_and_batched_cameras_agree(probe):
-    scene, gb, _, states = probe
-    tech = technique("mcallister_sbrdf", lobes=2)
-    both = tech.shade(gb, scene, states[2])
-    for k in range(2):
-        one = probe_dict()
-        one["cameras"] = [one["cameras"][k]]
-        s1 = load(one)
-        img = tech.shade(sl.rasterize(s1, 48, 36), s1, states[2])     # reads materials only: same state
-        assert torch.allclose(img[0], both[k], rtol=1e-5, atol=1e-7)
-
-
 def test_stress_inputs_stay_finite_and_float32_agrees_with_float64():
     """Exponents 1 to 1e4, roughness 1e-3 to 1, intensities 1e-6 to 1e6, grazing light and view, a
     sphere whose tangent turns parallel to the normal at its poles."""
@@ -144,25 +132,6 @@ def test_stress_inputs_stay_finite_and_float32_agrees_with_float64():
         scale = img64.abs().max()
         assert scale > 0
         assert ((img32.double() - img64).abs() <= 2e-3 * scale + 1e-3 * img64.abs()).all()
-
-
-def test_unsupported_scenes_say_why():
-    tech = technique("mcallister_sbrdf")
-    spec = probe_dict()
-    spec["objects"][0]["material"] = {"type": "mirror"}
-    assert "mirror" in tech.supports(load(spec))
-    env = probe_dict()
-    env["lights"] = [{"type": "environment", "map": {"type": "constant"}}]
-    assert "environment" in tech.supports(load(env))
-    dark = probe_dict()
-    dark["lights"] = []
-    assert "light" in tech.supports(load(dark))
-
-
-def test_bad_parameters_name_the_field():
-    for bad, field in (({"lobes": 0}, "lobes"), ({"lobes": 4}, "lobes"), ({"resolution": 0}, "resolution")):
-        with pytest.raises(ValueError, match=field):
-            technique("mcallister_sbrdf", **bad)
 
 
 @pytest.mark.slow

@@ -1,5 +1,5 @@
 """opengl_gouraud: exact where shading is affine, converges to per-pixel Blinn-Phong with tessellation,
-bounded against the reference, batched, finite on stress inputs."""
+bounded against the reference, finite on stress inputs."""
 
 import copy
 
@@ -8,7 +8,6 @@ import torch
 
 import shadelab as sl
 from shadelab.reference.renderer import render_reference
-from shadelab.scene import content_hash
 from metrics import relmse
 from techniques._vertex import interpolate_per_camera, vertex_direct
 from techniques.registry import technique
@@ -89,17 +88,6 @@ def test_error_against_the_reference_is_bounded():
     assert (img[~gb.mask] == 0).all()
 
 
-def test_single_and_batched_cameras_agree():
-    scene = sl.load_scene(SCENE)
-    tech = technique("opengl_gouraud")
-    both = tech.shade(sl.rasterize(scene, 32, 24), scene, {})
-    for b in range(2):
-        one = copy.deepcopy(SCENE)
-        one["cameras"] = [SCENE["cameras"][b]]
-        s1 = sl.load_scene(one)
-        assert torch.allclose(tech.shade(sl.rasterize(s1, 32, 24), s1, {})[0], both[b], rtol=1e-5, atol=1e-7)
-
-
 def test_local_viewer_per_camera():
     """The vertex colours are computed per camera (local viewer): each camera's image is close to the
     per-pixel one, and using camera 0's vertex colours for camera 1 is far worse (the highlight moves)."""
@@ -114,32 +102,6 @@ def test_local_viewer_per_camera():
     wrong = gb.pixels().scatter(interpolate_per_camera(gb, wrong_cols))
     assert right < 0.005                                 # measured 0.00077 (wrong: 0.28)
     assert relmse(wrong[1:2], p[1:2], m1) > 10 * right
-
-
-def test_unsupported_scenes_say_why():
-    tech = technique("opengl_gouraud")
-    other = copy.deepcopy(SCENE)
-    other["objects"][1]["material"] = {"type": "lambert"}
-    assert "blinn_phong" in tech.supports(sl.load_scene(other))
-    env = copy.deepcopy(SCENE)
-    env["lights"] = [{"type": "environment", "map": {"type": "constant"}}]
-    assert "environment" in tech.supports(sl.load_scene(env))
-
-
-def test_dynamic_lighting_and_objects_need_no_precompute():
-    """reads is empty: a moved light or object keeps the precompute's key, and the image stays as
-    close to the exact per-pixel one as before (the same interpolation error)."""
-    tech = technique("opengl_gouraud")
-    scene = sl.load_scene(SCENE)
-    moved = copy.deepcopy(SCENE)
-    moved["lights"][0]["position"] = [-2, 2.5, 1.5]
-    moved["objects"][0]["transform"] = {"translate": [0.2, 0, -0.1], "rotate_deg": [0, 30, 0]}
-    s2 = sl.load_scene(moved)
-    assert content_hash(tech.precompute_inputs(scene)) == content_hash(tech.precompute_inputs(s2))
-    gb = sl.rasterize(s2, 48, 36)
-    img = tech.shade(gb, s2, tech.precompute(scene))
-    ref = technique("phong_per_pixel").shade(gb, s2, {})
-    assert relmse(img, ref, gb.mask) < 0.008       # measured 0.0037 (2x margin)
 
 
 def test_stress_inputs_stay_finite_and_float32_agrees_with_float64():

@@ -1,4 +1,4 @@
-"""phong_per_pixel: exact against the unshadowed reference, batched, finite on stress inputs."""
+"""phong_per_pixel: exact against the unshadowed reference, finite on stress inputs."""
 
 import copy
 
@@ -32,27 +32,6 @@ def test_matches_the_unshadowed_reference_to_float_precision():
     assert (img[~fg] == 0).all()
 
 
-def test_single_and_batched_cameras_agree():
-    scene = sl.load_scene(SCENE)
-    tech = technique("phong_per_pixel")
-    both = tech.shade(sl.rasterize(scene, 32, 24), scene, {})
-    for b in range(2):
-        one = copy.deepcopy(SCENE)
-        one["cameras"] = [SCENE["cameras"][b]]
-        s1 = sl.load_scene(one)
-        assert torch.allclose(tech.shade(sl.rasterize(s1, 32, 24), s1, {})[0], both[b], rtol=1e-6, atol=1e-7)
-
-
-def test_unsupported_scenes_say_why():
-    tech = technique("phong_per_pixel")
-    other = copy.deepcopy(SCENE)
-    other["objects"][1]["material"] = {"type": "lambert"}
-    assert "blinn_phong" in tech.supports(sl.load_scene(other))
-    env = copy.deepcopy(SCENE)
-    env["lights"] = [{"type": "environment", "map": {"type": "constant"}}]
-    assert "environment" in tech.supports(sl.load_scene(env))
-
-
 def test_stress_inputs_stay_finite():
     """Grazing light and view, huge and tiny exponents, radiance-sized intensities."""
     for exponent, intensity in ((1.0, 1e-6), (1e4, 1e6), (300.0, 1.0)):
@@ -64,19 +43,3 @@ def test_stress_inputs_stay_finite():
         scene = sl.load_scene(spec)
         img = technique("phong_per_pixel").shade(sl.rasterize(scene, 32, 24), scene, {})
         assert torch.isfinite(img).all() and (img >= 0).all()
-
-
-def test_moving_the_light_or_the_object_needs_no_new_precompute():
-    """Figure 11 claims dynamic lighting and dynamic objects: the precompute reads no scene part, so its
-    cache key survives a moved light and a moved object, and the image stays exact."""
-    tech = technique("phong_per_pixel")
-    moved = copy.deepcopy(SCENE)
-    moved["lights"][0]["position"] = [-1.5, 2.0, 2.5]
-    moved["objects"][0]["transform"] = {"translate": [0.2, 0.1, -0.3], "rotate_deg": [0, 30, 0]}
-    a, b = sl.load_scene(SCENE), sl.load_scene(moved)
-    assert tech.precompute_inputs(a) == tech.precompute_inputs(b)
-    gb = sl.rasterize(b, 40, 30)
-    img = tech.shade(gb, b, tech.precompute(a))
-    ref = render_reference(b, gb, spp=8, cache=False)
-    fg = gb.mask
-    assert ((img[fg] - ref.radiance[fg]).abs() / ref.radiance[fg].abs().clamp_min(1e-3)).max() < 1e-4

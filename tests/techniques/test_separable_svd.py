@@ -1,5 +1,5 @@
 """separable_svd (§6.2.3, [36]): analytic rank-1 cases, convergence in terms and resolution, the
-half/difference gain, error against the reference, batching, stress inputs, dynamic lighting, supports().
+half/difference gain, error against the reference, stress inputs.
 
 Probe scenes: configs/scenes/factor_glossy_spheres.yaml (Cook-Torrance + Blinn-Phong) and
 configs/scenes/factor_anisotropic.yaml (anisotropic Ward torus), rendered at 40 x 30. Their lights are
@@ -7,7 +7,6 @@ point and directional only and shadows are off, so the reference is the exact BR
 variance: its noise term is 0) and every error below is the factorisation's own.
 """
 
-import copy
 import functools
 from pathlib import Path
 
@@ -19,7 +18,6 @@ from shadelab.reference.renderer import render_reference
 from techniques.common import direct_delta
 from techniques.registry import technique
 
-from shadelab.scene import read_yaml
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -140,22 +138,6 @@ def test_full_knob_ranges():
     assert st["table_relerr_0"] < 0.057
 
 
-def test_single_and_batched_cameras_agree():
-    scene, gb, _ = _probe(GLOSSY)
-    tech = technique("separable_svd", terms=2, resolution=8)
-    state = tech.precompute(scene)
-    both = tech.shade(gb, scene, state)
-    assert both.shape == (2, H, W, 3) and both.dtype == torch.float32
-    assert (both[~gb.mask] == 0).all()
-    spec = read_yaml(GLOSSY)
-    for b in range(2):
-        one = copy.deepcopy(spec)
-        one["cameras"] = [spec["cameras"][b]]
-        s1 = sl.load_scene(one, base_dir=GLOSSY.parent)
-        img = tech.shade(sl.rasterize(s1, W, H), s1, state)
-        assert torch.allclose(img[0], both[b], rtol=1e-5, atol=1e-7)
-
-
 def test_stress_inputs_finite_and_float64_agrees():
     """Grazing light and view, exponents 1..1e4, roughness 1e-3..1, intensities 1e-6..1e6."""
     grazing = [{"type": "point", "position": [3, 0, 0.01], "intensity": [1, 1, 1]},
@@ -179,40 +161,6 @@ def test_stress_inputs_finite_and_float64_agrees():
                     img64 = tech.shade(sl.rasterize(scene, 24, 24, dtype=torch.float64), scene, state)
                     assert img64.dtype == torch.float64
                     assert torch.allclose(img.double(), img64, rtol=1e-3, atol=1e-6 * float(img64.max()))
-
-
-def test_dynamic_lighting_reuses_the_precompute():
-    """Moving the light keeps the cache key (reads = materials) and the old state shades the new scene
-    as well as a fresh precompute does (identical image), at the same error level against its reference."""
-    scene, gb, _ = _probe(GLOSSY)
-    tech = technique("separable_svd", terms=4, resolution=16)
-    state = _state(GLOSSY, terms=4, resolution=16)
-    spec = read_yaml(GLOSSY)
-    spec["lights"][0]["position"] = [-2.5, 1.0, 2.0]
-    moved = sl.load_scene(spec, base_dir=GLOSSY.parent)
-    assert tech.precompute_inputs(moved) == tech.precompute_inputs(scene)
-    gb2 = sl.rasterize(moved, W, H)
-    img = tech.shade(gb2, moved, state)
-    assert torch.equal(img, tech.shade(gb2, moved, tech.precompute(moved)))
-    ref = render_reference(moved, gb2, spp=64, replicas=8)
-    assert relmse(img, ref, gb2.mask) < 2e-2                 # measured 7.5e-3 before the move
-
-
-def test_unsupported_scenes_say_why():
-    tech = technique("separable_svd")
-    tex = sphere_scene({"type": "lambert", "kd": {"type": "checker", "values": [0.2, 0.8], "tiling": [4, 4]}})
-    assert "textured" in tech.supports(sl.load_scene(tex))
-    assert "mirror" in tech.supports(sl.load_scene(sphere_scene({"type": "mirror"})))
-    env = sphere_scene({"type": "lambert"}, lights=[{"type": "environment", "map": {"type": "constant"}}])
-    assert "environment" in tech.supports(sl.load_scene(env))
-    assert tech.supports(_probe(GLOSSY)[0]) is None and tech.supports(_probe(ANISO)[0]) is None
-
-
-def test_bad_parameters_name_the_field():
-    for kw, field in (({"terms": 0}, "terms"), ({"resolution": 1}, "resolution"),
-                      ({"reparameterization": "polar"}, "reparameterization"), ({"terms": 80}, "terms")):
-        with pytest.raises(ValueError, match=field):
-            technique("separable_svd", **kw)
 
 
 def test_degenerate_local_directions_stay_finite():

@@ -243,19 +243,6 @@ def test_self_shadowing_on_the_occluding_probe():
     assert wrong.float().mean() < 0.01                             # measured 0.29 % (shadowed: 8.7 %)
 
 
-def test_single_and_batched_cameras_agree():
-    scene, gb, _ = probe()
-    tech = technique("shadow_map", resolution=256)
-    st = tech.precompute(scene)
-    both = tech.shade(gb, scene, st)
-    for b in range(2):
-        spec = copy.deepcopy(scene.spec)
-        spec["cameras"] = [scene.spec["cameras"][b]]
-        s1 = sl.load_scene(spec)
-        one = tech.shade(sl.rasterize(s1, W, H), s1, st)[0]
-        assert torch.allclose(one, both[b], rtol=1e-6, atol=1e-7)
-
-
 def test_directional_light_probe():
     """The sun probe: the fitted orthographic map. Measured relMSE 2.3e-2 at 256 texels (bias 0.1),
     7.7e-3 at 1024 (3 ground pixels on the boundary carry most of it); bounds 2x."""
@@ -288,31 +275,6 @@ def test_float32_and_float64_agree_and_stress_inputs_stay_finite():
             assert torch.isfinite(a).all() and torch.isfinite(b).all() and (a >= 0).all()
             close = torch.isclose(a.double(), b, rtol=1e-4, atol=1e-6 * float(b.abs().max()) + 1e-30).all(-1)
             assert close.float().mean() > 0.995          # depth ties at a texel may flip in float32
-
-
-def test_moving_the_light_changes_the_precompute_key():
-    """The map reads the lights: a moved light needs a new map (not dynamic_lighting)."""
-    scene, _, _ = probe()
-    tech = technique("shadow_map")
-    assert "dynamic_lighting" not in tech.capabilities and "self_shadowing" in tech.capabilities
-    moved = scene.with_spec(lights=[{"type": "point", "position": [-1, 3, 1], "intensity": [12, 12, 12]}])
-    assert tech.precompute_inputs(scene) != tech.precompute_inputs(moved)
-    recam = scene.with_spec(cameras=[{"position": [0, 2, 4]}])
-    assert tech.precompute_inputs(scene) == tech.precompute_inputs(recam)
-
-
-def test_unsupported_scenes_and_bad_parameters_say_why():
-    tech = technique("shadow_map")
-    base = sl.load_scene(POINT).spec
-    env = copy.deepcopy(base)
-    env["lights"] = [{"type": "environment", "map": {"type": "constant"}}]
-    assert "environment" in tech.supports(sl.load_scene(env))
-    off = copy.deepcopy(base)
-    off["shadows"] = False
-    assert "shadows" in tech.supports(sl.load_scene(off))
-    for bad in ({"resolution": 0}, {"resolution": 2.5}, {"bias": -1.0}, {"bias": float("nan")}, {"filter": "pcf4"}):
-        with pytest.raises(ValueError, match=next(iter(bad))):
-            technique("shadow_map", **bad)
 
 
 @pytest.mark.slow

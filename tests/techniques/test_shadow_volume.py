@@ -142,19 +142,6 @@ def test_volumes_are_silhouette_edges_only():
     assert e["edges"] == 4 * n
 
 
-def test_single_and_batched_cameras_agree():
-    scene, gb, _ = probe()
-    tech = technique("shadow_volume")
-    st = tech.precompute(scene)
-    both = tech.shade(gb, scene, st)
-    for b in range(2):
-        spec = copy.deepcopy(scene.spec)
-        spec["cameras"] = [scene.spec["cameras"][b]]
-        s1 = sl.load_scene(spec)
-        one = tech.shade(sl.rasterize(s1, W, H), s1, st)[0]
-        assert torch.allclose(one, both[b], rtol=1e-6, atol=1e-7)
-
-
 def test_float32_and_float64_agree_and_stress_inputs_stay_finite():
     spec = {"objects": [{"geometry": {"type": "teapot", "subdivisions": 1},
                          "material": {"type": "blinn_phong", "kd": 0.3, "ks": 0.5, "exponent": 1e4}},
@@ -176,22 +163,6 @@ def test_float32_and_float64_agree_and_stress_inputs_stay_finite():
         assert torch.isfinite(a).all() and torch.isfinite(b).all() and (a >= 0).all()
         close = torch.isclose(a.double(), b, rtol=1e-4, atol=1e-6 * float(b.abs().max()) + 1e-30).all(-1)
         assert close.float().mean() > 0.995
-
-
-def test_moving_the_light_changes_the_precompute_key_and_unsupported_scenes_say_why():
-    tech = technique("shadow_volume")
-    scene = sl.load_scene(POINT)
-    assert tech.capabilities == {"self_shadowing"} and tech.knob is None
-    moved = scene.with_spec(lights=[{"type": "point", "position": [-1, 3, 1], "intensity": [12, 12, 12]}])
-    assert tech.precompute_inputs(scene) != tech.precompute_inputs(moved)
-    env = copy.deepcopy(scene.spec)
-    env["lights"] = [{"type": "environment", "map": {"type": "constant"}}]
-    assert "environment" in tech.supports(sl.load_scene(env))
-    off = copy.deepcopy(scene.spec)
-    off["shadows"] = False
-    assert "shadows" in tech.supports(sl.load_scene(off))
-    with pytest.raises(ValueError, match="unknown parameter"):
-        technique("shadow_volume", resolution=4)
 
 
 @pytest.mark.slow

@@ -1,11 +1,17 @@
-"""techniques._tables: texel centres, bilinear lookup with clamp to edge, quantisation with range scaling."""
+"""techniques._tables: texel centres, bilinear lookup with clamp to edge, quantisation with range scaling
+(the texture unit of shadelab.brdf.texture, as the tables use it)."""
 
 import math
 
 import pytest
 import torch
 
+from shadelab.brdf.texture import PRECISIONS, dequantize
 from techniques import _tables as T
+
+
+def _values(tab, dtype=torch.float64):
+    return dequantize(tab["data"], dtype, tab["scale"], tab["offset"])
 
 
 def test_texel_centres_and_ends_domain():
@@ -48,41 +54,43 @@ def test_lookup_runs_in_the_coordinates_dtype():
         assert T.lookup_1d(tab, torch.rand(4, dtype=dt)).dtype == dt
 
 
-@pytest.mark.parametrize("precision,dtype,tol", [("float32", torch.float32, 1e-7), ("fp16", torch.float16, 2 ** -11),
+def _table_of(v, precision):
+    return T.build_1d(lambda x: v, v.shape[0], 0.0, 1.0, precision)
+
+
+@pytest.mark.parametrize("precision,dtype,tol", [("fp32", torch.float32, 1e-7), ("fp16", torch.float16, 2 ** -11),
                                                   ("8bit", torch.uint8, 0.5 / 255)])
 def test_quantisation_with_range_scaling(precision, dtype, tol):
     v = torch.linspace(0, 1, 1001, dtype=torch.float64) ** 3 * 3e5      # beyond fp16's 65504: range scaling
-    data, scale = T.quantize(v, precision)
-    assert data.dtype == dtype
-    back = T.dequantize(data, scale, torch.float64)
+    tab = _table_of(v, precision)
+    assert tab["data"].dtype == dtype and tab["offset"] == 0.0
+    back = _values(tab)
     assert ((back - v).abs() <= tol * v.abs().max() + 1e-30 + (tol * v.abs() if precision != "8bit" else 0)).all()
-    if precision != "float32":
-        assert scale == pytest.approx(3e5)
+    if precision != "fp32":
+        assert tab["scale"] == pytest.approx(3e5)
 
 
 def test_signed_8bit_tables():
     v = torch.linspace(-2, 1, 31, dtype=torch.float64)
-    data, scale = T.quantize(v, "8bit")
-    assert data.dtype == torch.int8 and scale == 2.0
-    assert (T.dequantize(data, scale, torch.float64) - v).abs().max() <= 0.5 * 2.0 / 127 + 1e-12
+    tab = _table_of(v, "8bit")
+    assert tab["data"].dtype == torch.uint8 and tab["scale"] == 4.0 and tab["offset"] == -2.0    # [-2, 2]
+    assert (_values(tab) - v).abs().max() <= 0.5 * 4.0 / 255 + 1e-12
 
 
 def test_precision_ordering_of_a_table():
     x = torch.rand(5000, dtype=torch.float64)
     err = {}
-    for p in T.PRECISIONS:
+    for p in PRECISIONS:
         tab = T.build_1d(lambda t: torch.exp(-8 * t), 256, 0.0, 1.0, precision=p, ends=True)
         err[p] = float((T.lookup_1d(tab, x) - torch.exp(-8 * x)).abs().max())
-    assert err["float32"] <= err["fp16"] < err["8bit"]
+    assert err["fp32"] <= err["fp16"] < err["8bit"]
 
 
 def test_bad_values_are_errors():
     with pytest.raises(ValueError, match="precision"):
-        T.quantize(torch.ones(3), "fp8")
+        _table_of(torch.ones(3, dtype=torch.float64), "fp8")
     with pytest.raises(ValueError, match="not finite"):
-        T.quantize(torch.tensor([1.0, math.inf]), "8bit")
-    with pytest.raises(ValueError, match="resolution"):
-        T.check_resolution("resolution", 1)
+        _table_of(torch.tensor([1.0, math.inf], dtype=torch.float64), "8bit")
 
 
 def _oracle_bilinear(values, lo, hi, x, y):
@@ -99,12 +107,12 @@ def _oracle_bilinear(values, lo, hi, x, y):
     return torch.stack(out)
 
 
-@pytest.mark.parametrize("precision", T.PRECISIONS)
+@pytest.mark.parametrize("precision", PRECISIONS)
 def test_batched_lookup_matches_a_per_sample_loop(precision):
     tab = T.build_2d(lambda x, y: torch.stack([torch.exp(-3 * x * y), x - y, x * x], -1), (7, 11),
                      [0.0, -1.0], [2.0, 1.0], precision, ends=True)
     gen = torch.Generator().manual_seed(1)
     x = torch.rand(300, generator=gen, dtype=torch.float64) * 2.6 - 0.3     # inside and outside the domain
     y = torch.rand(300, generator=gen, dtype=torch.float64) * 2.6 - 1.3
-    vals = T.dequantize(tab["data"], tab["scale"], torch.float64)
+    vals = _values(tab)
     assert torch.allclose(T.lookup_2d(tab, x, y), _oracle_bilinear(vals, tab["lo"], tab["hi"], x, y), atol=1e-12)

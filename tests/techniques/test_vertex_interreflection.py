@@ -1,5 +1,5 @@
 """vertex_interreflection: exact one-bounce closed form inside a sphere, convergence along
-``directions``, bounded against the one-bounce reference, dynamic lighting without a new precompute."""
+``directions``, bounded against the one-bounce reference (at a moved light too)."""
 
 import copy
 import math
@@ -11,7 +11,6 @@ import torch
 import shadelab as sl
 from shadelab.geometry import shapes
 from shadelab.reference.renderer import render_reference
-from shadelab.scene import content_hash
 from metrics import relmse
 from techniques.registry import technique
 
@@ -140,54 +139,21 @@ def test_the_bounce_carries_the_right_energy():
     assert abs(added / want - 1) < 0.05, (added, want)
 
 
-def test_moving_the_light_needs_no_new_precompute():
-    """reads = geometry: a moved light keeps the cache key; the old state shades the new light exactly
-    as a fresh precompute would, and as well against the moved light's reference (bound as above)."""
+def test_error_bound_at_a_moved_light():
+    """reads = geometry: the state computed at the probe's light shades a moved light as well against
+    its reference (bound as above). (That the key and the state do not change with the light or the
+    albedo: the protocol suite.)"""
     tech = technique("vertex_interreflection", directions=32)
     spec = probe_spec()
     scene = sl.load_scene(spec)
     moved = copy.deepcopy(spec)
     moved["lights"][0]["position"] = [-1.0, 1.5, 1.0]
     s2 = sl.load_scene(moved)
-    assert content_hash(tech.precompute_inputs(scene)) == content_hash(tech.precompute_inputs(s2))
-    albedo = copy.deepcopy(spec)
-    albedo["objects"][0]["material"]["kd"] = [0.2, 0.5, 0.2]
-    assert content_hash(tech.precompute_inputs(scene)) == content_hash(tech.precompute_inputs(sl.load_scene(albedo)))
     state = tech.precompute(scene)
     gb = sl.rasterize(s2, *SIZE)
     img = tech.shade(gb, s2, state)
-    assert torch.equal(img, tech.shade(gb, s2, tech.precompute(s2)))
     ref = render_reference(s2, gb, spp=SPP)
     assert relmse(img, ref.radiance, gb.mask, ref.variance) < 8e-3     # measured 5.0e-3 (D = 32)
-
-
-def test_single_and_batched_cameras_agree():
-    spec = probe_spec()
-    scene = sl.load_scene(spec)
-    tech = technique("vertex_interreflection", directions=8)
-    state = tech.precompute(scene)
-    both = tech.shade(sl.rasterize(scene, 32, 24), scene, state)
-    for b in range(2):
-        one = copy.deepcopy(spec)
-        one["cameras"] = [spec["cameras"][b]]
-        s1 = sl.load_scene(one)
-        assert torch.allclose(tech.shade(sl.rasterize(s1, 32, 24), s1, state)[0], both[b], rtol=1e-5, atol=1e-7)
-
-
-def test_unsupported_scenes_say_why_and_bad_params_name_the_field():
-    tech = technique("vertex_interreflection")
-    glossy = probe_spec()
-    glossy["objects"][2]["material"] = {"type": "blinn_phong", "kd": 0.3, "ks": 0.3, "exponent": 20}
-    assert "lambert" in tech.supports(sl.load_scene(glossy))
-    env = probe_spec()
-    env["lights"] = [{"type": "environment", "map": {"type": "constant"}}]
-    assert "environment" in tech.supports(sl.load_scene(env))
-    flat = probe_spec()
-    flat["bounces"] = 0
-    assert "bounces" in tech.supports(sl.load_scene(flat))
-    for bad in ({"directions": 0}, {"directions": 2.5}, {"seed": -1}):
-        with pytest.raises(ValueError, match=next(iter(bad))):
-            technique("vertex_interreflection", **bad)
 
 
 def test_stress_inputs_stay_finite_and_float32_agrees_with_float64():

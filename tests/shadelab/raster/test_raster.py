@@ -230,3 +230,10 @@ def test_overlapping_patches_resolve_to_the_nearest_at_higher_resolution():
     fg = gb.mask.reshape(-1)
     rel = (gb.position.reshape(-1, 3)[fg] - (o[fg] + hits.t[fg, None] * d[fg])).norm(dim=-1) / hits.t[fg]
     assert rel.max() < 1e-5
+
+
+def test_material_textures_are_sampled_without_declaring_uv():
+    """Sampling a textured material is the G-buffer's service: a restricted view still serves it."""
+    gb = sl.rasterize(sl.load_scene(SCENES["knot_bumpy"]), 16, 12)
+    view = gb.restricted(("view",))
+    assert torch.equal(view.pixels().material_uv(), gb.pixels().uv)

@@ -1,4 +1,4 @@
-"""techniques/_prefilter: the shared environment prefilter (group envspec).
+"""techniques/_envspec: the shared environment prefilter (group envspec).
 
 Constant maps give the constant times the kernel's integral; normalised lobes keep the map's power;
 the restricted, downsampled sums converge to the brute-force full sum; the parameterisation helpers
@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from shadelab.lighting.envmap import EnvMap
-from techniques import _prefilter as P
+from techniques import _envspec as P
 
 SKY = {"type": "sky", "sun_elevation_deg": 30, "sun_azimuth_deg": 40, "sun_radius_deg": 4,
        "sun_radiance": [300, 290, 260], "turbidity": 3, "sky_scale": 1.0, "resolution": [128, 64]}

@@ -89,8 +89,9 @@ from shadelab.lighting.envmap import (
     latlong_node_directions, latlong_solid_angles, paraboloid_direction, paraboloid_lookup,
     paraboloid_solid_angles, sphere_map_direction, sphere_map_lookup, sphere_map_solid_angles,
 )
+from shadelab.schema import String
 
-__all__ = ["PARAMETERIZATIONS", "ALIASES", "canonical", "Kernel", "Source", "phong_kernel", "cosine_kernel", "texel_directions",
+__all__ = ["PARAMETERIZATIONS", "ALIASES", "PARAMETERIZATION", "canonical", "Kernel", "Source", "phong_kernel", "cosine_kernel", "texel_directions",
            "texel_count", "resolution_for_texels", "texel_angle", "auto_supersample", "solid_angles", "lookup", "resample", "make_source",
            "prefilter", "prefilter_map", "prefilter_bruteforce"]
 
@@ -98,6 +99,8 @@ F64 = torch.float64
 #: Canonical names (TECHNIQUES.md's knob values); ALIASES maps the long names onto them.
 PARAMETERIZATIONS = ("latlong", "cube", "sphere", "paraboloid")
 ALIASES = {"sphere_map": "sphere", "dual_paraboloid": "paraboloid", "lat_long": "latlong"}
+#: The spec of a ``parameterization`` parameter (canonical names and aliases).
+PARAMETERIZATION = String(PARAMETERIZATIONS + tuple(ALIASES))
 
 
 def canonical(param: str) -> str:

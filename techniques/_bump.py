@@ -1,4 +1,5 @@
-"""Helpers shared by the bump group (bump_blinn_phong, mcallister_sbrdf): texture grids and the SBRDF fit.
+"""Helpers of the "bump" family (configs/sweeps/local_bump.yaml: bump_blinn_phong, mcallister_sbrdf):
+texture grids, the SBRDF fit and the tangent-space bump matrices.
 
 Texture grids follow :class:`shadelab.brdf.texture.ImageTexture`: ``[H, W, C]`` with row 0 at v = 1, texel
 centres at ((i + 0.5)/W, (j + 0.5)/H), bilinear lookup with repeat.
@@ -10,13 +11,15 @@ import math
 
 import torch
 
+from shadelab.brdf import texture
+
 F64 = torch.float64
 
 
 def texel_centres(width: int, height: int) -> torch.Tensor:
     """UVs ``[H * W, 2]`` float64 of a ``[H, W]`` texture's texel centres, row-major, row 0 at the top."""
-    u = (torch.arange(width, dtype=F64) + 0.5) / width
-    v = 1.0 - (torch.arange(height, dtype=F64) + 0.5) / height
+    u = texture.texel_centres(width)
+    v = 1.0 - texture.texel_centres(height)
     vv, uu = torch.meshgrid(v, u, indexing="ij")
     return torch.stack([uu.reshape(-1), vv.reshape(-1)], dim=-1)
 

@@ -1,6 +1,7 @@
-"""Private helpers of the "envphong" group (env_phong, mcallister_lafortune_env).
+"""Private helpers of the "envphong" family (configs/sweeps/envmap_envphong.yaml: env_phong,
+mcallister_lafortune_env).
 
-The prefiltering itself is group "envspec"'s shared :mod:`techniques._prefilter` (imported, not
+The prefiltering itself is group "envspec"'s shared :mod:`techniques._envspec` (imported, not
 copied): a solid-angle-correct downsampled cube copy of the environment whose texels are small
 against the lobe (or the map's own lat-long nodes with their exact bilinear weights when the lobe is
 as sharp as the map's texels), each output texel's sum restricted to its kernel's support cone
@@ -12,22 +13,17 @@ module only stacks such maps and reads them back:
   the normalised lobe) for several exponents, as one ``[*map_shape, 3 K]`` image so that one bilinear
   lookup reads every level at once;
 - :func:`irradiance_map`: E(n) = integral max(n . l, 0) L_in(l) dl (Eq. 18 without k_d / pi);
-- :func:`environment_of`: the scene's one environment light;
-- :func:`value_range`: min and max of a (possibly textured) material parameter.
 
-All maps are world-frame, float64, in one of ``_prefilter.PARAMETERIZATIONS``.
+All maps are world-frame, float64, in one of ``_envspec.PARAMETERIZATIONS``.
 """
 
 from __future__ import annotations
 
 import torch
 
-from shadelab.lighting.lights import EnvironmentLight, scene_lights
+from . import _envspec as PF
 
-from . import _prefilter as PF
-
-__all__ = ["phong_maps", "irradiance_map", "lookup", "environment_of", "environments", "value_range",
-           "MAX_SOURCE", "PER_BIN"]
+__all__ = ["phong_maps", "irradiance_map", "lookup", "MAX_SOURCE", "PER_BIN"]
 
 F64 = torch.float64
 #: The source cube copy is capped at 256 texels per face side (the shared default is 512): with the
@@ -36,18 +32,6 @@ MAX_SOURCE = 256
 #: Outputs per spatially coherent bin: 16 instead of the shared 256, so that a bin's bounding cone is
 #: small against sharp lobes on small maps (measured 4-5x faster at R = 8..32 for N = 30..1e4).
 PER_BIN = 16
-
-
-def environments(scene) -> list:
-    return [light.envmap for light in scene_lights(scene) if isinstance(light, EnvironmentLight)]
-
-
-def environment_of(scene):
-    """The scene's single :class:`shadelab.lighting.envmap.EnvMap` (ValueError if there is not exactly one)."""
-    envs = environments(scene)
-    if len(envs) != 1:
-        raise ValueError(f"expected exactly one environment light, the scene has {len(envs)}")
-    return envs[0]
 
 
 def _prefiltered(env, parameterization: str, resolution: int, kernel) -> torch.Tensor:
@@ -70,18 +54,3 @@ def irradiance_map(env, parameterization: str, resolution: int) -> torch.Tensor:
 def lookup(parameterization: str, image: torch.Tensor, dirs: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
     """Bilinear lookup of a world-frame map at world ``dirs [M, 3]`` -> ``[M, C]`` in ``dtype``."""
     return PF.lookup(parameterization, image.to(dtype), dirs.to(dtype))
-
-
-def value_range(value) -> tuple[float, float]:
-    """(min, max) of a material parameter: a constant tensor or a shadelab texture."""
-    from shadelab.brdf.texture import CheckerTexture, ConstantTexture, ImageTexture
-    if isinstance(value, CheckerTexture):
-        v = torch.cat([value.a.reshape(-1), value.b.reshape(-1)])
-    elif isinstance(value, ImageTexture):
-        v = value.image.reshape(-1)
-    elif isinstance(value, ConstantTexture):
-        v = value.value.reshape(-1)
-    else:
-        v = torch.as_tensor(value).reshape(-1)
-    v = v.to(F64)
-    return float(v.min()), float(v.max())

@@ -1,5 +1,5 @@
-"""Shared pieces of the height-field techniques (survey §6.4.2-6.4.3): horizon_map, horizon_ellipse,
-heightfield_interreflection.
+"""Helpers of the "horizon" family (configs/sweeps/local_horizon.yaml; survey §6.4.2-6.4.3): horizon_map,
+horizon_ellipse, heightfield_interreflection, the techniques whose subject is a height field.
 
 The height field
 ----------------
@@ -24,7 +24,8 @@ coordinates (a straight ray stays straight under an affine map, so the answer is
 
 Texture space ("uv-height"): a texel grid of ``R x R`` texels over [0, 1]^2, texel (i, j) centred at
 ((i + 1/2)/R, (j + 1/2)/R), stored ``[R, R, ...]`` with row j; lookups are bilinear with clamp to edge
-(:func:`bilinear`), the filtering the hardware had.
+(:func:`bilinear`: :func:`shadelab.brdf.texture.sample_2d`), the filtering the hardware had, and texels
+are stored at a ``precision`` (:func:`stored`).
 
 Azimuths are measured in the (u, v) plane (0 along +u, pi/2 along +v); elevations above the base plane
 (local y = 0), in the local metric: tan(elevation) = dy / sqrt(dx^2 + dz^2).
@@ -37,25 +38,15 @@ from dataclasses import dataclass
 
 import torch
 
-from shadelab.lighting.lights import EnvironmentLight, scene_lights
+from shadelab.brdf import texture
+
+from .common import delta_light_reason
 
 F64 = torch.float64
 
 __all__ = ["HeightField", "height_fields", "support_reason", "bilinear", "texel_uv", "march_horizons",
-           "light_local", "horizon_visibility", "quantize", "halton", "bilinear_channel", "grid_height", "texel_surface",
-           "PRECISIONS", "check_precision", "check_int", "horizon_tables", "horizon_visibility_fn"]
-
-PRECISIONS = ("8bit", "fp16", "fp32")
-
-
-def check_precision(name: str, value: str) -> None:
-    if value not in PRECISIONS:
-        raise ValueError(f"{name} must be one of {', '.join(PRECISIONS)}, got {value!r}")
-
-
-def check_int(name: str, value, lo: int, hi: int) -> None:
-    if not isinstance(value, int) or isinstance(value, bool) or not lo <= value <= hi:
-        raise ValueError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
+           "light_local", "horizon_visibility", "stored", "halton", "grid_height", "texel_surface",
+           "horizon_tables", "visibility_fn", "horizon_visibility_fn"]
 
 
 # ------------------------------------------------------------------------------- the height field
@@ -142,8 +133,8 @@ def height_fields(scene) -> list[HeightField]:
     return out
 
 
-def support_reason(scene, need_lights: bool = True) -> str | None:
-    """None if the group can serve ``scene``, else why not."""
+def support_reason(scene) -> str | None:
+    """None if the family can serve ``scene`` (a height field, lit by point or directional lights), else why not."""
     hfs = height_fields(scene)
     if not hfs:
         bumps = [o.spec["geometry"]["type"] for o in scene.objects if o.material.height_map is not None]
@@ -151,62 +142,33 @@ def support_reason(scene, need_lights: bool = True) -> str | None:
             return (f"height maps are served on plane geometry only; the scene's height-mapped objects are "
                     f"{', '.join(sorted(set(bumps)))}")
         return "needs a heightfield object or a plane with a height_map material"
-    if any(isinstance(light, EnvironmentLight) for light in scene_lights(scene)):
-        return "point and directional lights only; the scene has an environment light"
-    if need_lights and not scene.lights:
-        return "needs a point or directional light"
-    return None
+    return delta_light_reason(scene)
 
 
 # ---------------------------------------------------------------------------------- texture space
 
 def texel_uv(res: int) -> torch.Tensor:
     """Texel centres ``[R, R, 2]`` (row j = v index), float64."""
-    c = (torch.arange(res, dtype=F64) + 0.5) / res
+    c = texture.texel_centres(res)
     vv, uu = torch.meshgrid(c, c, indexing="ij")
     return torch.stack([uu, vv], -1)
 
 
-def _bilinear_setup(res: int, uv: torch.Tensor):
-    x = uv[:, 0] * res - 0.5
-    y = uv[:, 1] * res - 0.5
-    x0, y0 = torch.floor(x), torch.floor(y)
-    fx, fy = x - x0, y - y0
-    x0, y0 = x0.long(), y0.long()
-    x1, y1 = (x0 + 1).clamp(0, res - 1), (y0 + 1).clamp(0, res - 1)
-    x0, y0 = x0.clamp(0, res - 1), y0.clamp(0, res - 1)
-    return x0, x1, y0, y1, fx, fy
-
-
-def bilinear(table: torch.Tensor, uv: torch.Tensor) -> torch.Tensor:
-    """Bilinear lookup, clamp to edge, of ``table`` ``[R, R, C...]`` at ``uv`` ``[M, 2]`` -> ``[M, C...]``."""
+def bilinear(table: torch.Tensor, uv: torch.Tensor, channel: torch.Tensor | None = None,
+             dtype: torch.dtype | None = None) -> torch.Tensor:
+    """Bilinear lookup, clamp to edge, of ``table`` ``[R, R, C...]`` at ``uv`` ``[M, 2]`` -> ``[M, C...]``
+    (with ``channel`` ``[M]``: that index of the third axis per point), in ``dtype`` (default the table's)."""
     res = table.shape[0]
-    x0, x1, y0, y1, fx, fy = _bilinear_setup(res, uv)
-    extra = (1,) * (table.dim() - 2)
-    fx, fy = fx.reshape(-1, *extra).to(table.dtype), fy.reshape(-1, *extra).to(table.dtype)
-    return ((1 - fy) * ((1 - fx) * table[y0, x0] + fx * table[y0, x1])
-            + fy * ((1 - fx) * table[y1, x0] + fx * table[y1, x1]))
+    x, y = texture.texel_coordinate(uv[:, 0], res), texture.texel_coordinate(uv[:, 1], res)
+    return texture.sample_2d(table, x, y, channel=channel, dtype=dtype or table.dtype)
 
 
-def bilinear_channel(table: torch.Tensor, uv: torch.Tensor, channel: torch.Tensor) -> torch.Tensor:
-    """Bilinear lookup of one channel per point: ``table`` ``[R, R, K]``, ``channel`` ``[M]`` -> ``[M]``."""
-    res = table.shape[0]
-    x0, x1, y0, y1, fx, fy = _bilinear_setup(res, uv)
-    fx, fy = fx.to(table.dtype), fy.to(table.dtype)
-    return ((1 - fy) * ((1 - fx) * table[y0, x0, channel] + fx * table[y0, x1, channel])
-            + fy * ((1 - fx) * table[y1, x0, channel] + fx * table[y1, x1, channel]))
-
-
-def quantize(values: torch.Tensor, precision: str, lo: float | torch.Tensor, hi: float | torch.Tensor) -> torch.Tensor:
-    """Store ``values`` at ``precision`` (``8bit``: unorm over [lo, hi], rounded; ``fp16``; ``fp32``)
-    and read them back as float64 (what a lookup of the stored texture returns)."""
-    if precision == "fp32":
-        return values.to(torch.float32).to(F64)
-    if precision == "fp16":
-        return values.to(torch.float16).to(F64)
-    span = (hi - lo) if not torch.is_tensor(hi) else (hi - lo).clamp_min(1e-300)
-    code = torch.round(((values - lo) / span).clamp(0.0, 1.0) * 255.0)
-    return lo + code / 255.0 * span
+def stored(values: torch.Tensor, precision: str, lo: float | torch.Tensor, hi: float | torch.Tensor) -> torch.Tensor:
+    """``values`` stored at ``precision`` (:func:`shadelab.brdf.texture.quantize`; ``8bit``: unorm over
+    [lo, hi]; ``fp16``, ``fp32``: the values themselves) and read back as float64 (what a lookup of the
+    stored texture returns)."""
+    scale, offset = (hi - lo, lo) if precision == "8bit" else (1.0, 0.0)
+    return texture.dequantize(texture.quantize(values, precision, scale, offset), F64, scale, offset)
 
 
 # ----------------------------------------------------------------------------------- horizons
@@ -268,13 +230,9 @@ def horizon_visibility(table: torch.Tensor, uv: torch.Tensor, phi: torch.Tensor,
     """Sloan & Cohen's test: the stored sin(horizon) ``table`` ``[R, R, K]`` (azimuth k at 2 pi k / K),
     linearly interpolated between the two nearest stored azimuths (their hat basis functions) and
     bilinearly over texels, against sin(light elevation): 1 where the light is above, else 0. ``[N]``."""
-    k = table.shape[-1]
-    x = phi * (k / (2.0 * math.pi))
-    k0 = torch.floor(x)
-    w = (x - k0).to(table.dtype)
-    k0 = k0.long() % k
-    k1 = (k0 + 1) % k
-    horizon = (1 - w) * bilinear_channel(table, uv, k0) + w * bilinear_channel(table, uv, k1)
+    k0, k1, w = texture.taps_1d(phi * (table.shape[-1] / (2.0 * math.pi)), table.shape[-1], wrap="repeat")
+    h0 = bilinear(table, uv, k0)
+    horizon = h0 + w.to(table.dtype) * (bilinear(table, uv, k1) - h0)
     return (sin_light.to(table.dtype) > horizon).to(table.dtype)
 
 
@@ -319,15 +277,16 @@ def horizon_tables(scene, azimuths: int, resolution: int, precision: str) -> dic
     for hf in height_fields(scene):
         uv = texel_uv(resolution).reshape(-1, 2)
         elev = march_horizons(hf, uv, phis)
-        table = quantize(torch.sin(elev), precision, -1.0, 1.0).reshape(resolution, resolution, azimuths)
+        table = stored(torch.sin(elev), precision, -1.0, 1.0).reshape(resolution, resolution, azimuths)
         out["objects"].append(hf.obj)
         out[f"horizon_{hf.obj}"] = table
     return out
 
 
-def horizon_visibility_fn(gb, scene, state: dict, key: str = "horizon"):
-    """``visibility(light_index, wi [N, 3], dist [N]) -> [N]`` for ``common.direct_delta`` from
-    the stored horizon tables of ``state``."""
+def visibility_fn(gb, scene, state: dict, test):
+    """``visibility(light_index, wi [N, 3], dist [N]) -> [N]`` for ``common.direct_delta``: on the pixels of
+    each height field ``k`` of ``state["objects"]``, ``test(k, hf, uv [n, 2], wi [n, 3]) -> [n]`` (uv
+    float64); 1 elsewhere."""
     px = gb.pixels()
     hfs = {hf.obj: hf for hf in height_fields(scene)}
     sels = [(k, px.instance == k) for k in state["objects"] if k in hfs]
@@ -338,7 +297,14 @@ def horizon_visibility_fn(gb, scene, state: dict, key: str = "horizon"):
         for k, sel in sels:
             if not bool(sel.any()):
                 continue
-            phi, s = light_local(hfs[k], wi[sel])
-            vis[sel] = horizon_visibility(state[f"{key}_{k}"], uv[sel], phi, s).to(gb.dtype)
+            vis[sel] = test(k, hfs[k], uv[sel], wi[sel]).to(gb.dtype)
         return vis
     return visibility
+
+
+def horizon_visibility_fn(gb, scene, state: dict, key: str = "horizon"):
+    """:func:`visibility_fn` of the stored horizon tables ``state[f"{key}_{k}"]``."""
+    def test(k, hf, uv, wi):
+        phi, s = light_local(hf, wi)
+        return horizon_visibility(state[f"{key}_{k}"], uv, phi, s)
+    return visibility_fn(gb, scene, state, test)

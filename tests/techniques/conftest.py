@@ -1,0 +1,427 @@
+"""Probe scenes of the technique protocol (``test_protocol.py``), as scene-file dicts (DESIGN.md's schema).
+
+Each technique names, in its class, the probes it serves (``probes``) and the ones it must refuse
+(``unsupported``); the protocol suite shades every served probe through ``gb.restricted(needs)``. A
+probe is small: 40x32 pixels (:data:`PROBE_SIZE`), two cameras, coarse meshes, environment maps of
+64x32 texels, so that rasterising it and shading it at a technique's ``extremes`` takes a second or
+two at most. Probes reuse the scene files under ``configs/scenes`` where one fits, coarsened.
+
+Fixtures: ``probes`` (session): a :class:`Probes` that builds and caches each probe's scene and
+G-buffer, and the scenes with one part changed (a light moved, the objects moved, the materials
+changed) that the dynamic-scene checks need.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+SCENES = Path(__file__).resolve().parents[2] / "configs" / "scenes"
+PROBE_SIZE = (40, 32)                       # [width, height] of every probe G-buffer
+
+# ------------------------------------------------------------------------------------- pieces
+
+STUDIO = {"type": "studio", "resolution": [64, 32], "background": [0.05, 0.05, 0.06],
+          "lights": [{"direction": [0.6, 0.7, 0.4], "size_deg": [30, 20], "radiance": [8, 7.6, 7.2]},
+                     {"direction": [-0.8, 0.2, 0.5], "size_deg": [15, 40], "radiance": [3, 3.5, 4.5]},
+                     {"direction": [0.0, -0.3, -1.0], "size_deg": [40, 10], "radiance": [2, 2, 2]}]}
+SKY = {"type": "sky", "sun_elevation_deg": 35, "sun_azimuth_deg": 40, "sun_radius_deg": 6,
+       "sun_radiance": [60, 57, 52], "turbidity": 3, "resolution": [64, 32]}
+POINT = {"type": "point", "position": [1.5, 2.5, 2.0], "intensity": [12, 12, 12]}
+SUN = {"type": "directional", "direction": [0.4, -1, -0.3], "irradiance": [1.0, 0.9, 0.8]}
+TWO_CAMERAS = [{"position": [0, 0.8, 3.0], "look_at": [0, 0, 0], "fov_deg": 40},
+               {"position": [-2.4, 0.5, 1.4], "look_at": [0, 0, 0], "fov_deg": 40}]
+BLINN_PHONG = {"type": "blinn_phong", "kd": [0.4, 0.2, 0.1], "ks": [0.5, 0.5, 0.5], "exponent": 60}
+COOK_TORRANCE = {"type": "cook_torrance", "kd": [0.12, 0.08, 0.05], "ks": [0.7, 0.7, 0.7], "roughness": 0.3,
+                 "f0": [0.9, 0.8, 0.6]}
+
+
+def _file(name: str, **changes) -> dict:
+    """The scene file ``configs/scenes/<name>.yaml`` as a dict, top-level keys replaced by ``changes``."""
+    from shadelab.scene import read_yaml
+    spec = read_yaml(SCENES / f"{name}.yaml")
+    spec.update(copy.deepcopy(changes))
+    return spec
+
+
+def _coarsen(spec: dict, subdivisions: int) -> dict:
+    """Every mesh that has a ``subdivisions`` level at most ``subdivisions`` (speed, not accuracy)."""
+    for o in spec["objects"]:
+        g = o["geometry"]
+        if "subdivisions" in g:
+            g["subdivisions"] = min(int(g["subdivisions"]), subdivisions)
+    return spec
+
+
+def _sphere(material: dict, lights: list, **rest) -> dict:
+    return {"objects": [{"name": "ball", "geometry": {"type": "sphere", "radius": 0.8, "subdivisions": 3},
+                         "material": material}],
+            "lights": lights, "cameras": copy.deepcopy(TWO_CAMERAS), "shadows": False, **rest}
+
+
+# ------------------------------------------------------------------------------------- probes
+
+#: Probe name -> a builder of its scene dict (a fresh copy each call).
+PROBES: dict[str, Callable[[], dict]] = {}
+
+
+def probe(name: str):
+    def wrap(fn):
+        PROBES[name] = fn
+        return fn
+    return wrap
+
+
+@probe("blinn_phong_teapot")
+def _():
+    """Blinn-Phong teapot over a Blinn-Phong plane, a point and a directional light, unshadowed."""
+    return {"objects": [{"name": "teapot", "geometry": {"type": "teapot", "subdivisions": 2},
+                         "material": copy.deepcopy(BLINN_PHONG)},
+                        {"name": "ground", "geometry": {"type": "plane", "size": 5, "subdivisions": 1},
+                         "transform": {"translate": [0, -0.49, 0]},
+                         "material": {"type": "blinn_phong", "kd": 0.5, "ks": 0.1, "exponent": 5}}],
+            "lights": [{"type": "point", "position": [2, 3, 2], "intensity": [20, 20, 20]},
+                       {"type": "directional", "direction": [0.3, -1, -0.2], "irradiance": [1, 0.8, 0.6]}],
+            "cameras": [{"position": [0, 1.2, 3]}, {"position": [2.5, 0.8, 1.5]}], "shadows": False}
+
+
+@probe("textured_blinn_phong")
+def _():
+    """A Blinn-Phong sphere and ground whose k_d are checker textures, a point light, shadows on (a
+    kernel that samples a texture reads the G-buffer's ``uv``)."""
+    checker = {"type": "checker", "values": [[0.6, 0.2, 0.1], [0.1, 0.3, 0.6]], "tiling": [8, 4]}
+    return {"objects": [{"name": "ball", "geometry": {"type": "sphere", "radius": 0.5, "subdivisions": 3},
+                         "material": {"type": "blinn_phong", "kd": copy.deepcopy(checker), "ks": 0.3, "exponent": 30}},
+                        {"name": "ground", "geometry": {"type": "plane", "size": 4, "subdivisions": 1},
+                         "transform": {"translate": [0, -0.5, 0]},
+                         "material": {"type": "blinn_phong", "kd": copy.deepcopy(checker), "ks": 0.1, "exponent": 5}}],
+            "lights": [copy.deepcopy(POINT)], "cameras": copy.deepcopy(TWO_CAMERAS), "shadows": True}
+
+
+@probe("unlit_teapot")
+def _():
+    """The Blinn-Phong teapot without any light (local techniques need a point or directional one)."""
+    return dict(PROBES["blinn_phong_teapot"](), lights=[])
+
+
+@probe("shadow_point")
+def _():
+    """configs/scenes/shadow_probe_point: casters over a ground plane, one point light, shadows on."""
+    return _coarsen(_file("shadow_probe_point"), 2)
+
+
+@probe("shadow_sun")
+def _():
+    """configs/scenes/shadow_probe_sun: the same under a directional light."""
+    return _coarsen(_file("shadow_probe_sun"), 2)
+
+
+@probe("cook_torrance_spheres")
+def _():
+    """configs/scenes/tables_ct_spheres: homogeneous Cook-Torrance spheres and ground, point + sun."""
+    return _coarsen(_file("tables_ct_spheres"), 3)
+
+
+@probe("banks_torus")
+def _():
+    """configs/scenes/tables_banks_torus: a Banks torus (fibres along the UV tangent), Banks ground."""
+    return _coarsen(_file("tables_banks_torus"), 3)
+
+
+@probe("shift_variant_textured")
+def _():
+    """configs/scenes/tables_sv_textured: textured Ashikhmin-Shirley, normal-mapped Ward, Lafortune."""
+    return _coarsen(_file("tables_sv_textured"), 3)
+
+
+@probe("sbrdf_sphere")
+def _():
+    """configs/scenes/sbrdf_sphere: one Ward sphere with checker k_d and alpha_x, point + sun."""
+    return _coarsen(_file("sbrdf_sphere"), 3)
+
+
+@probe("ward_torus")
+def _():
+    """configs/scenes/factor_anisotropic: an anisotropic Ward torus under a point light."""
+    return _coarsen(_file("factor_anisotropic"), 3)
+
+
+@probe("mirror_sphere_point")
+def _():
+    """A mirror sphere under a point light: a delta BRDF nothing local can tabulate or evaluate."""
+    return _sphere({"type": "mirror", "ks": [0.9, 0.9, 0.9]}, [copy.deepcopy(POINT)])
+
+
+@probe("cook_torrance_textured")
+def _():
+    """A Cook-Torrance sphere whose roughness is a checker texture, under a point light."""
+    return _sphere(dict(COOK_TORRANCE, roughness={"type": "checker", "values": [0.1, 0.4], "tiling": [4, 4]}),
+                   [copy.deepcopy(POINT)])
+
+
+@probe("banks_textured")
+def _():
+    """A Banks sphere whose exponent is a checker texture, under a point light."""
+    return _sphere({"type": "banks", "kd": 0.3, "ks": 0.5, "exponent": {"type": "checker", "values": [10, 40],
+                                                                         "tiling": [4, 4]}},
+                   [copy.deepcopy(POINT)])
+
+
+@probe("lafortune_aniso_point")
+def _():
+    """The anisotropic Lafortune sphere and torus (envphong_lafortune_aniso) under a point light."""
+    return _coarsen(_file("envphong_lafortune_aniso", lights=[copy.deepcopy(POINT)]), 3)
+
+
+@probe("bump_plane")
+def _():
+    """configs/scenes/bump_plane: a Blinn-Phong plane with a height map (an EXR), point + low sun."""
+    return _file("bump_plane")
+
+
+@probe("heightfield_grazing")
+def _():
+    """configs/scenes/heightfield_grazing: a displaced height field under a grazing sun, shadows on."""
+    return _coarsen(_file("heightfield_grazing"), 3)
+
+
+@probe("heightfield_bounce")
+def _():
+    """configs/scenes/heightfield_bounce: a deep Lambertian height field, shadows and one bounce."""
+    return _coarsen(_file("heightfield_bounce"), 3)
+
+
+@probe("heightfield_sky")
+def _():
+    """The Lambertian height field of heightfield_bounce under an environment (horizon maps need a
+    point or directional light)."""
+    return dict(PROBES["heightfield_bounce"](), lights=[{"type": "environment", "map": copy.deepcopy(SKY)}])
+
+
+@probe("diffuse_corner")
+def _():
+    """configs/scenes/diffuse_corner: a Lambertian floor, wall and sphere, a point light, one bounce."""
+    return _coarsen(_file("diffuse_corner"), 2)
+
+
+@probe("textured_diffuse_corner")
+def _():
+    """The diffuse corner with a checker k_d on the floor."""
+    spec = PROBES["diffuse_corner"]()
+    spec["objects"][0]["material"]["kd"] = {"type": "checker", "values": [0.8, 0.3], "tiling": [6, 6]}
+    return spec
+
+
+@probe("diffuse_corner_direct")
+def _():
+    """The diffuse corner without interreflections (bounces: 0)."""
+    return dict(PROBES["diffuse_corner"](), bounces=0)
+
+
+@probe("minnaert_torus")
+def _():
+    """configs/scenes/minnaert_torus: Minnaert torus and ground, an isotropic Ward sphere, point + sun."""
+    return _file("minnaert_torus")
+
+
+@probe("lambert_sphere_studio")
+def _():
+    """A Lambertian sphere in a 64x32 studio map, unshadowed."""
+    return _sphere({"type": "lambert", "kd": [0.7, 0.6, 0.5]}, [{"type": "environment", "map": copy.deepcopy(STUDIO)}])
+
+
+@probe("textured_lambert_sphere_studio")
+def _():
+    """A Lambertian sphere with a checker k_d in the studio."""
+    return _sphere({"type": "lambert", "kd": {"type": "checker", "values": [[0.7, 0.3, 0.2], [0.2, 0.4, 0.7]],
+                                              "tiling": [8, 4]}},
+                   [{"type": "environment", "map": copy.deepcopy(STUDIO)}])
+
+
+@probe("lambert_sphere_studio_point")
+def _():
+    """The Lambertian sphere in the studio plus a point light."""
+    spec = PROBES["lambert_sphere_studio"]()
+    spec["lights"].append(copy.deepcopy(POINT))
+    return spec
+
+
+@probe("mirror_sphere_sky")
+def _():
+    """A mirror sphere under a 64x32 sun and sky."""
+    return _sphere({"type": "mirror", "ks": [0.9, 0.9, 0.9]},
+                   [{"type": "environment", "map": copy.deepcopy(SKY), "rotate_deg": 20}])
+
+
+@probe("phong_spheres_sky")
+def _():
+    """configs/scenes/envphong_sphere_sky (Phong sphere and torus) with a 64x32 sky."""
+    return _coarsen(_file("envphong_sphere_sky", lights=[{"type": "environment", "map": copy.deepcopy(SKY)}]), 3)
+
+
+@probe("phong_sphere_studio")
+def _():
+    """A Phong sphere (exponent 30) in the studio."""
+    return _sphere({"type": "phong", "kd": [0.25, 0.15, 0.1], "ks": [0.6, 0.6, 0.6], "exponent": 30},
+                   [{"type": "environment", "map": copy.deepcopy(STUDIO)}])
+
+
+@probe("phong_textured_exponent_sky")
+def _():
+    """A Phong sphere whose exponent is a checker texture, under the sky."""
+    return _sphere({"type": "phong", "kd": 0.2, "ks": 0.6, "exponent": {"type": "checker", "values": [10, 50]}},
+                   [{"type": "environment", "map": copy.deepcopy(SKY)}])
+
+
+@probe("lafortune_aniso_studio")
+def _():
+    """configs/scenes/envphong_lafortune_aniso (anisotropic Lafortune sphere and torus), 64x32 studio."""
+    return _coarsen(_file("envphong_lafortune_aniso",
+                          lights=[{"type": "environment", "map": copy.deepcopy(STUDIO)}]), 3)
+
+
+@probe("banks_torus_studio")
+def _():
+    """A tilted Banks torus in the studio, unshadowed."""
+    return {"objects": [{"name": "torus", "geometry": {"type": "torus", "subdivisions": 2, "major_radius": 0.6,
+                                                       "minor_radius": 0.25},
+                         "transform": {"rotate_deg": [55, 0, 15]},
+                         "material": {"type": "banks", "kd": [0.2, 0.12, 0.06], "ks": [0.6, 0.6, 0.6],
+                                      "exponent": 20}}],
+            "lights": [{"type": "environment", "map": copy.deepcopy(STUDIO)}],
+            "cameras": [{"position": [0, 0.8, 2.6]}, {"position": [-2.2, 0.6, 1.2]}], "shadows": False}
+
+
+@probe("glossy_teapot_sky")
+def _():
+    """A Cook-Torrance teapot under the sky (isotropic, one environment light, nothing else)."""
+    return {"objects": [{"name": "teapot", "geometry": {"type": "teapot", "subdivisions": 2},
+                         "material": copy.deepcopy(COOK_TORRANCE)}],
+            "lights": [{"type": "environment", "map": copy.deepcopy(SKY)}],
+            "cameras": [{"position": [0, 1.0, 3.0]}, {"position": [2.4, 0.6, 1.6]}], "shadows": False}
+
+
+@probe("ward_sphere_sky")
+def _():
+    """An anisotropic Ward sphere under the sky (refused by the isotropic environment techniques)."""
+    return _sphere({"type": "ward", "kd": 0.2, "ks": 0.4, "alpha_x": 0.1, "alpha_y": 0.3},
+                   [{"type": "environment", "map": copy.deepcopy(SKY)}])
+
+
+# --------------------------------------------------------------------------- changed parts
+
+def _turn(v, degrees: float) -> list:
+    """``v`` (3 numbers) turned by ``degrees`` about world +Y."""
+    c, s = math.cos(math.radians(degrees)), math.sin(math.radians(degrees))
+    x, y, z = (float(a) for a in v)
+    return [c * x + s * z, y, -s * x + c * z]
+
+
+def moved_lights(spec: dict) -> dict:
+    """``spec`` with every light moved: point lights and directions turned 50 degrees about +Y (and a
+    point light raised a little), environments turned 40 degrees, area lights shifted."""
+    spec = copy.deepcopy(spec)
+    for light in spec["lights"]:
+        kind = light["type"]
+        if kind == "point":
+            p = _turn(light["position"], 50.0)
+            light["position"] = [p[0], p[1] + 0.3, p[2]]
+        elif kind == "directional":
+            light["direction"] = _turn(light["direction"], 50.0)
+        elif kind == "environment":
+            light["rotate_deg"] = float(light.get("rotate_deg", 0.0)) + 40.0
+        elif kind == "rect":
+            light["position"] = [float(a) + d for a, d in zip(light["position"], (0.2, 0.1, -0.2))]
+        else:  # pragma: no cover - a new light type needs a rule here
+            raise ValueError(f"no rule to move a {kind!r} light")
+    return spec
+
+
+def moved_objects(spec: dict) -> dict:
+    """``spec`` with every object shifted by the same small offset (its shape and pose otherwise kept)."""
+    spec = copy.deepcopy(spec)
+    for o in spec["objects"]:
+        t = o.setdefault("transform", {})
+        t["translate"] = [float(a) + d for a, d in zip(t.get("translate", [0, 0, 0]), (0.06, 0.04, -0.05))]
+    return spec
+
+
+def _scaled(value, factor: float):
+    """A reflectance scaled by ``factor``: a number, a list of numbers, or a procedural texture's
+    ``values``; None if ``value`` is none of these."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return factor * value
+    if isinstance(value, (list, tuple)) and all(isinstance(a, (int, float)) for a in value):
+        return [factor * a for a in value]
+    if isinstance(value, dict) and isinstance(value.get("values"), list):
+        values = [_scaled(v, factor) for v in value["values"]]
+        return None if any(v is None for v in values) else dict(value, values=values)
+    return None
+
+
+def changed_materials(spec: dict) -> dict:
+    """``spec`` with every object's first reflectance (kd, ks, rd or rs: a constant or a procedural
+    texture) scaled by 0.7."""
+    spec = copy.deepcopy(spec)
+    for o in spec["objects"]:
+        mat = o["material"]
+        for name in ("kd", "ks", "rd", "rs"):
+            value = _scaled(mat.get(name), 0.7)
+            if value is not None:
+                mat[name] = value
+                break
+    return spec
+
+
+#: Scene part -> how the dynamic-scene checks change it.
+CHANGES: dict[str, Callable[[dict], dict]] = {"lights": moved_lights, "geometry": moved_objects,
+                                              "materials": changed_materials}
+
+
+# ------------------------------------------------------------------------------------ fixture
+
+class Probes:
+    """Builds the probes on first use and keeps them for the session (scenes and G-buffers are
+    immutable; techniques only read them)."""
+
+    names = PROBES
+    size = PROBE_SIZE
+
+    def __init__(self):
+        self._kept: dict = {}
+
+    def _keep(self, key: tuple, build: Callable):
+        if key not in self._kept:
+            self._kept[key] = build()
+        return self._kept[key]
+
+    def spec(self, name: str, change: str | None = None) -> dict:
+        """A fresh copy of probe ``name``'s scene dict, with one part changed (:data:`CHANGES`)."""
+        if name not in PROBES:
+            raise KeyError(f"unknown probe scene {name!r}; known: {', '.join(sorted(PROBES))}")
+        spec = PROBES[name]()
+        return CHANGES[change](spec) if change else spec
+
+    def scene(self, name: str, change: str | None = None):
+        import shadelab as sl
+        return self._keep(("scene", name, change), lambda: sl.load_scene(self.spec(name, change), base_dir=SCENES))
+
+    def gbuffer(self, name: str, change: str | None = None):
+        import shadelab as sl
+        return self._keep(("gbuffer", name, change), lambda: sl.rasterize(self.scene(name, change), *PROBE_SIZE))
+
+    def camera(self, name: str, index: int):
+        """(scene, G-buffer) of camera ``index`` alone (``gb.select``)."""
+        def build():
+            gb = self.gbuffer(name).select([index])
+            return gb.scene, gb
+        return self._keep(("camera", name, index), build)
+
+
+@pytest.fixture(scope="session")
+def probes() -> Probes:
+    return Probes()

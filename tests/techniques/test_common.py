@@ -1,0 +1,166 @@
+"""techniques.common's one light loop: DESIGN.md's hemisphere rule, the reference's, for every technique.
+
+The probe is one quad in the xz-plane (geometric normal +y) whose vertex normals all lean towards +x,
+n_s = (1, 0.2, 0) / |.| (79 degrees from n_g), so that the shading and the geometric normal disagree
+about light and view:
+
+- seen from above (n_g . v > 0, n_s . v > 0), a light from wi = (1, -0.1, 0) is above n_s but below n_g:
+  it must give nothing (light_contributes: n_g . wi <= 0);
+- seen from below (n_g . v < 0: the back of the one-sided quad) while n_s . v > 0, a light from +y
+  above both normals must give nothing either (light_contributes: front_facing fails), though n_s
+  faces both the eye and the light. (Every per-pixel loop before the shared one lit this back side: they
+  tested lit_side, some also wo_l.z > 0, which holds here; shadow_volume's volumes happened to shadow it.)
+"""
+
+import math
+
+import pytest
+import torch
+
+import shadelab as sl
+from shadelab.brdf.shading import front_facing, light_contributes, lit_side, shading_frame
+from shadelab.reference.renderer import render_reference
+from techniques.common import direct_delta, light_loop, pixel_frame, shade_delta
+from techniques.registry import technique
+
+W, H = 32, 24
+NS = [1.0, 0.2, 0.0]
+ABOVE = {"position": [2.5, 3.0, 0.0], "look_at": [0, 0, 0], "fov_deg": 45}
+BELOW = {"position": [3.0, -1.5, 0.0], "look_at": [0, 0, 0], "fov_deg": 45}
+FROM_ABOVE = {"type": "directional", "direction": [0, -1, 0], "irradiance": [2, 2, 2]}         # wi = +y
+UNDER_NG = {"type": "directional", "direction": [-1, 0.1, 0], "irradiance": [2, 2, 2]}         # wi = (1, -0.1, 0)
+
+BLINN = {"type": "blinn_phong", "kd": [0.5, 0.4, 0.3], "ks": 0.3, "exponent": 20}
+CT = {"type": "cook_torrance", "kd": 0.2, "ks": 0.6, "roughness": 0.3, "f0": 0.9}
+# (technique, parameters, material) for the techniques whose delta lights go through the one loop
+PIXEL_TECHNIQUES = [
+    ("phong_per_pixel", {}, BLINN),
+    ("bump_blinn_phong", {"resolution": 16}, BLINN),
+    ("heidrich_seidel_ct", {"resolution": 16}, CT),
+    ("heidrich_seidel_banks", {"resolution": 16}, {"type": "banks", "kd": 0.3, "ks": 0.5, "exponent": 20}),
+    ("kautz_seidel_sv", {"resolution": 16},
+     {"type": "ward", "kd": 0.2, "ks": 0.3, "alpha_x": 0.2, "alpha_y": 0.4}),
+    ("separable_svd", {"resolution": 8, "terms": 2}, CT),
+    ("homomorphic_factorization", {"resolution": 8}, CT),
+    ("mcallister_sbrdf", {"lobes": 1}, BLINN),
+    ("shadow_volume", {}, BLINN),
+    ("shadow_map", {"resolution": 64}, BLINN),
+]
+# per-vertex techniques: a vertex has no geometric normal (its normal stands for n_s and n_g), so only
+# the back-facing case applies to them
+VERTEX_TECHNIQUES = [("opengl_gouraud", {}, BLINN), ("vertex_analytic", {}, BLINN)]
+
+
+@pytest.fixture(scope="module")
+def quad_obj(tmp_path_factory):
+    path = tmp_path_factory.mktemp("probe") / "leaning_quad.obj"
+    lines = ["v -1 0 1", "v 1 0 1", "v 1 0 -1", "v -1 0 -1", "vn %g %g %g" % tuple(NS),
+             "f 1//1 2//1 3//1", "f 1//1 3//1 4//1"]
+    path.write_text("\n".join(lines) + "\n")
+    return str(path)
+
+
+def probe(quad_obj, material, lights, camera, extra=()):
+    return sl.load_scene({
+        "objects": [{"name": "quad", "geometry": {"type": "file", "path": quad_obj}, "material": material},
+                    *extra],
+        "lights": lights, "cameras": [camera], "shadows": True})
+
+
+def render(key, params, scene):
+    tech = technique(key, **params)
+    assert tech.supports(scene) is None, tech.supports(scene)
+    gb = sl.rasterize(scene, W, H)
+    return gb, tech.shade(gb, scene, tech.precompute(scene))
+
+
+def test_the_probe_is_what_it_claims(quad_obj):
+    """The quad's pixels have the normals, views and light directions the cases need."""
+    for camera, facing in ((ABOVE, True), (BELOW, False)):
+        gb = sl.rasterize(probe(quad_obj, BLINN, [FROM_ABOVE], camera), W, H)
+        px = gb.pixels()
+        assert px.count > 100
+        ns = torch.tensor(NS, dtype=gb.dtype) / math.hypot(*NS)
+        assert torch.allclose(px.shading_normal, ns.expand_as(px.shading_normal), atol=1e-5)
+        assert torch.allclose(px.geometric_normal, torch.tensor([0.0, 1.0, 0.0]).expand_as(px.geometric_normal))
+        assert (front_facing(px.geometric_normal, px.view) == facing).all()
+        assert ((px.shading_normal * px.view).sum(-1) > 0).all()
+        frame = pixel_frame(px)
+        assert torch.allclose(frame.n, px.shading_normal)              # n_s faces the eye: the BRDF's frame
+        up = torch.tensor([0.0, 1.0, 0.0]).expand_as(px.view)
+        assert lit_side(frame, px.geometric_normal, up).all()           # light from +y is above both normals
+        assert (light_contributes(frame, px.geometric_normal, px.view, up) == facing).all()
+        under = torch.nn.functional.normalize(torch.tensor([1.0, -0.1, 0.0]), dim=0).expand_as(px.view)
+        assert ((frame.n * under).sum(-1) > 0).all() and ((px.geometric_normal * under).sum(-1) < 0).all()
+        assert not light_contributes(frame, px.geometric_normal, px.view, under).any()
+
+
+@pytest.mark.parametrize("key,params,material", PIXEL_TECHNIQUES, ids=[t[0] for t in PIXEL_TECHNIQUES])
+def test_light_below_the_geometric_normal_gives_nothing(quad_obj, key, params, material):
+    """A light above the interpolated normal but below the geometric one lights no pixel of any technique,
+    as in the reference; the same technique under a light above both lights the quad (the control)."""
+    gb, img = render(key, params, probe(quad_obj, material, [UNDER_NG], ABOVE))
+    assert gb.mask.sum() > 100 and torch.isfinite(img).all()
+    assert (img == 0).all()
+    gb, lit = render(key, params, probe(quad_obj, material, [FROM_ABOVE], ABOVE))
+    assert (lit[gb.mask].sum(-1) > 0).float().mean() > 0.9
+
+
+@pytest.mark.parametrize("key,params,material", PIXEL_TECHNIQUES + VERTEX_TECHNIQUES,
+                         ids=[t[0] for t in PIXEL_TECHNIQUES + VERTEX_TECHNIQUES])
+def test_the_back_of_the_surface_gives_nothing(quad_obj, key, params, material):
+    """Seen from below, the one-sided quad reflects nothing, though its shading normal faces both the eye
+    and a light above: the front-facing half of the rule."""
+    gb, img = render(key, params, probe(quad_obj, material, [FROM_ABOVE], BELOW))
+    assert gb.mask.sum() > 100 and torch.isfinite(img).all()
+    assert (img == 0).all()
+
+
+def test_the_loop_is_the_reference_point_light_term(quad_obj):
+    """direct_delta (the loop with the exact BRDF) equals the reference's deterministic point and
+    directional light term to float32 rounding, on the leaning quad seen from above and from below and a
+    sphere beside it (lit and unlit sides, a terminator), without shadows."""
+    extra = [{"name": "ball", "geometry": {"type": "sphere", "radius": 0.4, "subdivisions": 2},
+              "transform": {"translate": [0.0, 0.5, -0.3]}, "material": CT}]
+    lights = [{"type": "point", "position": [0.5, 2.0, 1.5], "intensity": [4, 3, 2]}, UNDER_NG]
+    for camera in (ABOVE, BELOW):
+        scene = sl.load_scene({"objects": [{"name": "quad", "geometry": {"type": "file", "path": quad_obj},
+                                            "material": BLINN}, *extra],
+                               "lights": lights, "cameras": [camera], "shadows": False})
+        gb = sl.rasterize(scene, W, H)
+        ref = render_reference(scene, gb, spp=8, replicas=8, cache=False)
+        img = gb.pixels().scatter(direct_delta(gb, scene))
+        scale = float(ref.radiance.max())
+        assert scale > 0
+        assert float(ref.variance.max()) < 1e-12 * scale ** 2          # delta lights only: deterministic
+        assert torch.allclose(img, ref.radiance, rtol=1e-5, atol=1e-6 * scale)
+        back = ~front_facing(gb.pixels().geometric_normal, gb.pixels().view)
+        assert back.sum() > 100 if camera is BELOW else back.sum() == 0   # the quad's back is in the probe
+
+
+def test_the_loop_takes_a_term_a_visibility_and_a_frame(quad_obj):
+    """shade_delta's pieces: the term gets local directions in the frame given and the rule's mask; the
+    visibility multiplies each light by index; unlit lanes are dropped by torch.where, so a term that is
+    NaN there does no harm."""
+    scene = probe(quad_obj, BLINN, [FROM_ABOVE, UNDER_NG], ABOVE)
+    gb = sl.rasterize(scene, W, H)
+    px = gb.pixels()
+    seen = []
+
+    def term(wi_l, wo_l, lit):
+        seen.append(lit.clone())
+        return torch.where(lit[:, None], wi_l[:, 2:3].expand(-1, 3), float("nan"))
+
+    out = shade_delta(gb, scene, term, visibility=lambda i, wi, dist: torch.full_like(dist, 0.5 + i))
+    assert torch.isfinite(out).all() and seen[0].all() and not seen[1].any()
+    cos = (px.shading_normal[:, 1:2]).expand(-1, 3)                      # n_s . (+y), in n_s's frame
+    assert torch.allclose(out, 0.5 * 2.0 * cos, rtol=1e-6)
+    # a frame on the geometric normal instead (as a technique with its own normals would pass)
+    flat = shading_frame(px.geometric_normal, px.geometric_normal, px.tangent, px.view)
+    out = shade_delta(gb, scene, lambda wi_l, wo_l, lit: wi_l[:, 2:3].expand(-1, 3), frame=flat)
+    assert torch.allclose(out, torch.full_like(out, 2.0), rtol=1e-6)
+    # the same loop at arbitrary points (float64 here) with the BRDF-free term
+    pos = px.position.double()
+    got = light_loop(scene, pos, flat, px.geometric_normal.double(), px.view.double(),
+                     lambda wi_l, wo_l, lit: torch.ones_like(wi_l), dtype=torch.float64)
+    assert got.dtype == torch.float64 and torch.allclose(got, torch.full_like(got, 2.0))
