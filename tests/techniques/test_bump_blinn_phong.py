@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+import metrics
 import shadelab as sl
 from shadelab import imageio
 from shadelab.reference.renderer import render_reference
@@ -26,11 +27,9 @@ def load(spec: dict):
     return sl.load_scene(spec, base_dir=SCENES)
 
 
-def relmse(img, ref, mask):
-    """mean((x - y)^2 / (y^2 + 0.01)) over the foreground, minus the reference's own noise."""
-    x, y = img[mask].double(), ref.radiance[mask].double()
-    w = 1.0 / (y * y + 0.01)
-    return float((((x - y) ** 2) * w).mean() - (ref.variance[mask].double() * w).mean())
+def relmse(img, ref, mask) -> float:
+    """relMSE over the foreground minus the reference noise (:func:`metrics.relmse`)."""
+    return metrics.relmse(img, ref.radiance, mask, ref.variance)
 
 
 def shade(scene, gb, **params):

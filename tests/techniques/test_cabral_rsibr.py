@@ -6,6 +6,7 @@ import copy
 import pytest
 import torch
 
+import metrics
 import shadelab as sl
 from shadelab import brdf
 from shadelab.geometry.frames import tangent_frame
@@ -25,10 +26,9 @@ PROBE = {"objects": [{"geometry": {"type": "teapot", "subdivisions": 3}, "materi
 FAST = {"resolution": 24, "grid": (64, 32)}          # CI-sized maps and quadrature
 
 
-def relmse_minus_noise(img, ref, mask):
-    y, x = ref.radiance[mask].double(), img[mask].double()
-    d = 0.01 + y * y
-    return float(((x - y) ** 2 / d).mean() - (ref.variance[mask].double() / d).mean())
+def relmse_minus_noise(img, ref, mask) -> float:
+    """relMSE over the foreground minus the reference noise (:func:`metrics.relmse`)."""
+    return metrics.relmse(img, ref.radiance, mask, ref.variance)
 
 
 @pytest.fixture(scope="module")

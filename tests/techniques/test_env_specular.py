@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 import torch
 
+import metrics
 import shadelab as sl
 from shadelab.reference.renderer import render_reference
 from techniques.registry import technique
@@ -22,9 +23,9 @@ def _load(name):
     return sl.load_scene(SCENES / f"{name}.yaml")
 
 
-def _relmse(img, ref, mask):
-    x, y = img[mask].double(), ref.radiance[mask].double()
-    return float(((x - y) ** 2 / (y * y + 0.01)).mean())
+def _relmse(img, ref, mask) -> float:
+    """relMSE over the foreground (:func:`metrics.relmse`)."""
+    return metrics.relmse(img, ref.radiance, mask, None)
 
 
 @pytest.fixture(scope="module")

@@ -12,6 +12,7 @@ import pytest
 import torch
 import yaml
 
+import metrics
 import shadelab as sl
 from shadelab.geometry.rays import RayScene
 from shadelab.reference.renderer import render_reference
@@ -43,11 +44,9 @@ def _state(scene_key: str, **params):
     return tech, tech.precompute(scene)
 
 
-def relmse(x, ref, mask) -> float:
-    y = ref.radiance
-    err = ((x - y) ** 2 / (y ** 2 + 0.01))[mask].mean()
-    noise = (ref.variance / (y ** 2 + 0.01))[mask].mean()
-    return float(err - noise)
+def relmse(img, ref, mask) -> float:
+    """relMSE over the foreground minus the reference noise (:func:`metrics.relmse`)."""
+    return metrics.relmse(img, ref.radiance, mask, ref.variance)
 
 
 def test_exact_at_texel_centres_and_stored_azimuths():

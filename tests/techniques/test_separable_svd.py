@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 import torch
 
+import metrics
 import shadelab as sl
 from shadelab.reference.renderer import render_reference
 from techniques.common import direct_delta
@@ -40,11 +41,9 @@ def _state(path, **kw):
     return technique("separable_svd", **kw).precompute(scene)
 
 
-def relmse(img, ref, mask):
-    """relMSE over the foreground minus the reference noise (0 here: point lights, no shadows)."""
-    x, y = img[mask].double(), ref.radiance[mask].double()
-    w = 1.0 / (y * y + 0.01)
-    return float((((x - y) ** 2) * w).mean() - (ref.variance[mask].double() * w).mean())
+def relmse(img, ref, mask) -> float:
+    """relMSE over the foreground minus the reference noise (:func:`metrics.relmse`)."""
+    return metrics.relmse(img, ref.radiance, mask, ref.variance)
 
 
 def score(path, **kw):
