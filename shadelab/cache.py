@@ -110,8 +110,11 @@ def code_files(*modules: str) -> tuple[Path, ...]:
     return tuple(sorted(files))
 
 
+@functools.lru_cache(maxsize=None)
 def code_hash(*modules: str) -> str:
-    """SHA-256 over :func:`code_files` of ``modules`` (paths relative to the repository where inside it)."""
+    """SHA-256 over :func:`code_files` of ``modules`` (paths relative to the repository where inside it).
+
+    Computed once per process, as :func:`code_version` is: the runner asks for it at every entry."""
     h = hashlib.sha256()
     for p in code_files(*modules):
         try:

@@ -103,19 +103,16 @@ class Technique:
             known = ", ".join(fields) or "(none)"
             raise ConfigError(unknown[0], f"unknown parameter(s) {', '.join(unknown)}; known: {known}", where)
         self.params = self.Params(**params)
-        for name, f in fields.items():
-            spec = f.metadata.get("schema")
-            if spec is not None:
-                try:
+        try:
+            for name, f in fields.items():
+                spec = f.metadata.get("schema")
+                if spec is not None:
                     spec.check(getattr(self.params, name), Ctx(name))
-                except ConfigError as exc:
-                    raise ConfigError(exc.field, exc.message, where) from None
-        check = getattr(self.params, "validate", None)
-        if check is not None:
-            try:
+            check = getattr(self.params, "validate", None)
+            if check is not None:
                 check()
-            except ConfigError as exc:
-                raise ConfigError(exc.field, exc.message, where) from None
+        except ConfigError as exc:          # the same error, said to come from this technique
+            raise ConfigError(exc.field, exc.message, where) from None
 
     # --------------------------------------------------------------------------- protocol
 

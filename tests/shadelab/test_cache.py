@@ -46,10 +46,12 @@ def fake_lab(tmp_path, monkeypatch):
     for name in [m for m in sys.modules if m.startswith("fakelab_codehash")]:
         del sys.modules[name]
     code_files.cache_clear()
+    code_hash.cache_clear()
 
 
 def _keys(cache: Cache) -> tuple[str, str]:
     code_files.cache_clear()
+    code_hash.cache_clear()
     inputs = {"scene": {"geometry": "same"}}
     return (cache.key("precompute", inputs, code_hash("fakelab_codehash.tech_a")),
             cache.key("precompute", inputs, code_hash("fakelab_codehash.tech_b")))
