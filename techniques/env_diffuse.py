@@ -57,7 +57,7 @@ class EnvDiffuse(Technique):
     Params = Params
     knob = "resolution"
     reads = frozenset({"lights"})
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view", "uv")  # uv: textured materials
+    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
     probes = ("lambert_sphere_studio", "lambert_sphere_studio_point",
               "textured_lambert_sphere_studio")
     unsupported = ("phong_spheres_sky", "diffuse_corner")

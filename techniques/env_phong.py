@@ -70,7 +70,7 @@ class EnvPhong(Technique):
     Params = Params
     knob = "resolution"
     reads = frozenset({"materials", "lights"})
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view", "uv")  # uv: textured materials
+    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
     probes = ("phong_sphere_studio", "textured_lambert_sphere_studio")
     unsupported = ("phong_textured_exponent_sky", "ward_sphere_sky", "blinn_phong_teapot")
     extremes = ({"resolution": 2, "parameterization": "latlong"}, {"resolution": 2, "parameterization": "cube"},

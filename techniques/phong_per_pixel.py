@@ -20,7 +20,7 @@ class PhongPerPixel(Technique):
     description = "Blinn-Phong evaluated per pixel with a local viewer (the exact per-pixel baseline)"
     capabilities = frozenset({"certain_isotropic", "dynamic_lighting", "dynamic_objects"})
     reads = frozenset()
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view", "uv")  # uv: textured materials
+    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
     probes = ("blinn_phong_teapot", "bump_plane", "textured_blinn_phong")
     unsupported = ("diffuse_corner", "lambert_sphere_studio", "unlit_teapot")
 

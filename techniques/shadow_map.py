@@ -94,7 +94,7 @@ class ShadowMap(Technique):
     Params = Params
     knob = "resolution"
     reads = frozenset({"geometry", "lights"})
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view", "uv")  # uv: textured materials
+    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
     probes = ("shadow_point", "shadow_sun", "textured_blinn_phong")
     unsupported = ("blinn_phong_teapot", "lambert_sphere_studio", "unlit_teapot")
     extremes = ({"resolution": 1, "bias": 0.0, "filter": "nearest"},

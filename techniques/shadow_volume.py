@@ -215,7 +215,7 @@ class ShadowVolume(Technique):
     capabilities = frozenset({"self_shadowing"})
     knob = None                          # no parameters (Technique's NoParams): shadow volumes are exact
     reads = frozenset({"geometry", "lights"})
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view", "uv")  # uv: textured materials
+    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
     probes = ("shadow_point", "shadow_sun", "textured_blinn_phong")
     unsupported = ("blinn_phong_teapot", "lambert_sphere_studio", "unlit_teapot")
 

@@ -91,8 +91,8 @@ def _():
 
 @probe("textured_blinn_phong")
 def _():
-    """A Blinn-Phong sphere and ground whose k_d are checker textures, a point light, shadows on (a
-    kernel that samples a texture reads the G-buffer's ``uv``)."""
+    """A Blinn-Phong sphere and ground whose k_d are checker textures, a point light, shadows on (the
+    materials' textures are sampled through ``Pixels.material_uv()``: no ``uv`` in ``needs``)."""
     checker = {"type": "checker", "values": [[0.6, 0.2, 0.1], [0.1, 0.3, 0.6]], "tiling": [8, 4]}
     return {"objects": [{"name": "ball", "geometry": {"type": "sphere", "radius": 0.5, "subdivisions": 3},
                          "material": {"type": "blinn_phong", "kd": copy.deepcopy(checker), "ks": 0.3, "exponent": 30}},
