@@ -13,11 +13,10 @@ only its own f_r cos(theta_i) (a ``term``), and the shadow techniques their visi
 
 from __future__ import annotations
 
-import json
-
 import torch
 
 from shadelab import brdf as brdf_module
+from shadelab.scene import canonical_json
 from shadelab.lighting.lights import EnvironmentLight, incident, scene_lights
 from shadelab.brdf.shading import Frame, light_contributes, shading_frame
 
@@ -159,10 +158,11 @@ def environment_reason(scene, alone: bool = False) -> str | None:
 
 def material_key(material) -> str:
     """The dedup key of a material: identical materials (equal specs) share one precompute. The
-    canonical JSON of its spec; a material built without a spec (in Python) is only itself."""
+    canonical JSON of its spec (:func:`shadelab.scene.canonical_json`, as the scene's content hashes);
+    a material built without a spec (in Python) is only itself."""
     if not material.spec:
         return f"id:{id(material)}"
-    return json.dumps(material.spec, sort_keys=True, default=str)
+    return canonical_json(material.spec)
 
 
 def distinct_materials(scene) -> tuple[list, list[int]]:
