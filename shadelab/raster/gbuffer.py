@@ -1,7 +1,8 @@
 """The G-buffer: a frozen, batched, channel-last record of what each pixel's centre ray hit.
 
-PyTorch3D's ``Fragments`` is the model. Stored: the visibility (``mask``, ``instance_id``,
-``triangle_id``) and the exact float64 ``barycentric`` coordinates. Every other channel is a declared
+PyTorch3D's ``Fragments`` is the model. Stored: the visibility (``mask``; the foreground's global
+faces, whose ``instance_id`` and ``triangle_id`` images are built on first access) and the exact float64
+barycentrics and ray distances of the foreground (the ``barycentric`` image likewise). Every other channel is a declared
 attribute (:data:`CHANNEL_SPECS`: shape, frame, meaning), derived from the meshes on first access only
 and cached, so a technique's ``needs`` decide which are ever computed.
 
@@ -41,7 +42,7 @@ from typing import Iterator, Sequence
 import torch
 
 from shadelab.geometry.frames import F64, tangent_frame, unit
-from shadelab.geometry.rays import moller_trumbore
+from shadelab.raster.primary import PrimaryRays, barycentrics
 from shadelab.raster.surface import SceneArrays, interpolate, shading_normals
 from shadelab.scene import Scene
 
@@ -147,7 +148,7 @@ class Pixels(_Channels):
         gb = self.gbuffer
         tail = values.shape[1:]
         out = torch.full((gb.batch_size * gb.height * gb.width, *tail), fill, dtype=values.dtype)
-        out[self.index] = values
+        out.index_copy_(0, self.index, values)
         return out.reshape(gb.batch_size, gb.height, gb.width, *tail)
 
     def objects(self) -> Iterator[tuple[int, torch.Tensor]]:
@@ -160,23 +161,23 @@ class Pixels(_Channels):
 class GBuffer(_Channels):
     """A batched G-buffer (PyTorch3D's ``Fragments`` is the model). See the module docstring.
 
-    Stored: ``mask`` ``[B, H, W]`` bool; ``instance_id``, ``triangle_id`` ``[B, H, W]`` int64 (-1 on the
-    background; the triangle index is local to its instance); ``barycentric`` ``[B, H, W, 3]`` float64.
-    Derived channels are attributes (``gb.normal``) computed on first access.
+    Stored: ``mask`` ``[B, H, W]`` bool and, for the foreground's ``N`` pixels in flat order, their
+    global faces and exact float64 barycentrics and ray distances. ``instance_id``, ``triangle_id``
+    ``[B, H, W]`` int64 (-1 on the background; the triangle index is local to its instance) and
+    ``barycentric`` ``[B, H, W, 3]`` float64 (0 on the background) are images built from them on
+    first access; derived channels are attributes (``gb.normal``) computed on first access.
     """
 
     scene: Scene
     width: int
     height: int
     mask: torch.Tensor
-    instance_id: torch.Tensor
-    triangle_id: torch.Tensor
-    barycentric: torch.Tensor
     dtype: torch.dtype = torch.float32
-    _fg: torch.Tensor = field(default=None, repr=False)          # flat foreground indices [N]
-    _ray_o: torch.Tensor = field(default=None, repr=False)       # [B, 3] float64 camera positions
-    _ray_d: torch.Tensor = field(default=None, repr=False)       # [N, 3] float64 unit ray directions
+    _fg: torch.Tensor = field(default=None, repr=False)          # flat foreground indices [N] (sorted)
+    _face: torch.Tensor = field(default=None, repr=False)        # [N] global face indices
+    _bary_fg: torch.Tensor = field(default=None, repr=False)     # [N, 3] float64 barycentrics
     _ray_t: torch.Tensor = field(default=None, repr=False)       # [N] float64 hit distances
+    _primary: PrimaryRays | None = field(default=None, repr=False)
     _cache: dict = field(default_factory=dict, repr=False)
     _allowed: frozenset | None = field(default=None, repr=False)  # restricted(): the declared channels
 
@@ -184,29 +185,73 @@ class GBuffer(_Channels):
     def assemble(cls, scene: Scene, width: int, height: int, gid: torch.Tensor, dtype: torch.dtype = torch.float32,
                  arrays: SceneArrays | None = None, hits: tuple[torch.Tensor, torch.Tensor] | None = None) -> "GBuffer":
         """A GBuffer from global face ids per pixel ``[B, H, W]`` (-1 background); ``hits``: the float64
-        distances ``[N]`` and barycentrics ``[N, 3]`` of the foreground when already known."""
-        b = len(scene.cameras)
+        distances ``[N]`` and barycentrics ``[N, 3]`` of the foreground when already known, otherwise
+        computed as :func:`shadelab.raster.rasterize.rasterize` computes them (:class:`PrimaryRays`),
+        so a G-buffer rebuilt from cached ids equals the rasterised one."""
         arrays = arrays or SceneArrays.of(scene)
         mask = gid >= 0
         fg = mask.reshape(-1).nonzero().squeeze(1)
-        gface = gid.reshape(-1)[fg]
-        offsets = arrays.face_offsets
-        inst = torch.searchsorted(offsets, gid.clamp_min(0), right=True) - 1
-        instance = torch.where(mask, inst, -1)
-        triangle = torch.where(mask, gid - offsets[inst.clamp(0, len(scene.objects) - 1)], -1)
-        origins = torch.stack([c.origin() for c in scene.cameras])                   # [B, 3]
-        dirs = torch.stack([c.ray_directions(width, height) for c in scene.cameras]).reshape(-1, 3)[fg]
+        face = gid.reshape(-1)[fg]
+        rays = None
         if hits is None:
-            o = origins[fg // (height * width)]
-            hits = moller_trumbore(o, dirs, arrays.vertices[arrays.faces[gface]])
-        t, bary_fg = hits
-        bary = torch.zeros(b * height * width, 3, dtype=F64)
-        bary[fg] = bary_fg
-        gb = cls(scene=scene, width=width, height=height, mask=mask, instance_id=instance,
-                     triangle_id=triangle, barycentric=bary.reshape(b, height, width, 3), dtype=dtype,
-                     _fg=fg, _ray_o=origins, _ray_d=dirs, _ray_t=t)
-        gb.__dict__["_arrays"] = arrays
+            rays = PrimaryRays.of(scene.cameras, width, height, arrays.vertices, arrays.faces)
+            t, u, v = rays.hits(*rays.coords(fg), face)
+            hits = (t, barycentrics(u, v))
+        return cls.from_hits(scene, width, height, mask, fg, face, hits[0], hits[1], dtype, arrays, rays)
+
+    @classmethod
+    def from_hits(cls, scene: Scene, width: int, height: int, mask: torch.Tensor, fg: torch.Tensor,
+                  face: torch.Tensor, t: torch.Tensor, bary: torch.Tensor, dtype: torch.dtype = torch.float32,
+                  arrays: SceneArrays | None = None, rays: PrimaryRays | None = None) -> "GBuffer":
+        """A GBuffer from its foreground: ``mask`` ``[B, H, W]``, flat indices ``fg`` ``[N]`` (sorted),
+        global faces ``[N]``, float64 distances ``t`` ``[N]`` and barycentrics ``[N, 3]``."""
+        gb = cls(scene=scene, width=width, height=height, mask=mask, dtype=dtype, _fg=fg, _face=face,
+                 _bary_fg=bary, _ray_t=t, _primary=rays)
+        gb.__dict__["_arrays"] = arrays or SceneArrays.of(scene)
         return gb
+
+    def _image(self, key: str, build) -> torch.Tensor:
+        if ("stored", key) not in self._cache:
+            self._cache[("stored", key)] = build()
+        return self._cache[("stored", key)]
+
+    @property
+    def instance_id(self) -> torch.Tensor:
+        """``[B, H, W]`` int64: the object of each pixel (-1 on the background)."""
+        return self._image("instance_id", lambda: self._fill(self._pixels.instance, -1))
+
+    @property
+    def triangle_id(self) -> torch.Tensor:
+        """``[B, H, W]`` int64: the triangle of each pixel, local to its object (-1 on the background)."""
+        return self._image("triangle_id", lambda: self._fill(self._pixels.triangle, -1))
+
+    @property
+    def barycentric(self) -> torch.Tensor:
+        """``[B, H, W, 3]`` float64: the exact barycentrics of each pixel's hit (0 on the background)."""
+        return self._image("barycentric", lambda: self._pixels.scatter(self._bary_fg))
+
+    def _fill(self, values: torch.Tensor, fill: int) -> torch.Tensor:
+        out = torch.full((self.batch_size * self.height * self.width,), fill, dtype=values.dtype)
+        out.index_copy_(0, self._fg, values)
+        return out.reshape(self.shape)
+
+    @property
+    def _rays(self) -> PrimaryRays:
+        if self._primary is not None:
+            return self._primary
+        return self._image("rays", lambda: PrimaryRays.of(self.scene.cameras, self.width, self.height,
+                                                          self._arrays.vertices, self._arrays.faces))
+
+    @property
+    def _ray_o(self) -> torch.Tensor:
+        return self._rays.origins
+
+    @property
+    def _ray_d(self) -> torch.Tensor:
+        def build():
+            rays = self._rays
+            return rays.directions(*rays.coords(self._fg))
+        return self._image("ray_d", build)
 
     @property
     def batch_size(self) -> int:
@@ -229,23 +274,23 @@ class GBuffer(_Channels):
 
     @functools.cached_property
     def _pixels(self) -> Pixels:
-        flat_inst = self.instance_id.reshape(-1)[self._fg]
-        flat_tri = self.triangle_id.reshape(-1)[self._fg]
+        a = self._arrays
+        inst = a.face_instance[self._face]
+        tri = self._face - a.face_offsets[inst]
         batch = self._fg // (self.height * self.width)
-        return Pixels(self, self._fg, batch, flat_inst, flat_tri)
+        return Pixels(self, self._fg, batch, inst, tri)
 
     def pixels(self) -> Pixels:
         """The foreground compacted to ``[N, C]``; ``.scatter`` puts results back."""
         return self._pixels
 
-    @functools.cached_property
+    @property
     def _global_face(self) -> torch.Tensor:
-        px = self._pixels
-        return self._arrays.face_offsets[px.instance] + px.triangle
+        return self._face
 
-    @functools.cached_property
+    @property
     def _bary(self) -> torch.Tensor:
-        return self.barycentric.reshape(-1, 3)[self._fg]
+        return self._bary_fg
 
     def _interp64(self, per_vertex: torch.Tensor) -> torch.Tensor:
         return interpolate(self._arrays, self._global_face, self._bary, per_vertex)
@@ -361,6 +406,12 @@ class GBuffer(_Channels):
         """As :meth:`interpolate`, on the compacted foreground ``[N, C]``."""
         return self._interp64(per_vertex).to(per_vertex.dtype)
 
+    def foreground_barycentric(self) -> torch.Tensor:
+        """The exact barycentrics of the compacted foreground's hits ``[N, 3]`` float64 (the weights of
+        the corners of ``pixels().triangle``, in that triangle's vertex order), for a kernel that
+        interpolates its own per-vertex data block by block instead of through :meth:`interpolate_compact`."""
+        return self._bary
+
     def camera_positions(self) -> torch.Tensor:
         """World-space eye positions ``[B, 3]`` float64."""
         return self._ray_o
@@ -373,6 +424,5 @@ class GBuffer(_Channels):
         """The G-buffer of a subset of the cameras (same per-camera content)."""
         idx = torch.as_tensor(list(cameras), dtype=torch.long)
         scene = self.scene.with_spec(cameras=[self.scene.spec["cameras"][i] for i in idx.tolist()])
-        gid = torch.where(self.mask, self._arrays.face_offsets[self.instance_id.clamp_min(0)]
-                          + self.triangle_id, -1)[idx]
+        gid = self._fill(self._face, -1)[idx]
         return GBuffer.assemble(scene, self.width, self.height, gid, self.dtype)

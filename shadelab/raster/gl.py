@@ -41,9 +41,10 @@ _lock = threading.RLock()      # one GL context per process; calls into it are s
 _instance: "GLRenderer | None" = None
 
 
-def _single_sample_renderer_class(id_passes: bool = True):
+def _single_sample_renderer_class(id_passes: bool | str = True):
     """pyrender's Renderer with single-sampled offscreen buffers; for the id and depth passes
-    (``id_passes``) also drawing without culling and without material state."""
+    (``id_passes``) also drawing without culling and without material state; ``"ids"``: the id pass's,
+    which also reads back only the packed colour words."""
     import pyrender
     from OpenGL import GL
 
@@ -91,7 +92,29 @@ def _single_sample_renderer_class(id_passes: bool = True):
                                        ctypes.c_void_p(0), instances)
             primitive._unbind()
 
-    return _SingleSampleRenderer
+    if id_passes != "ids":
+        return _SingleSampleRenderer
+
+    class _IdRenderer(_SingleSampleRenderer):
+        """For the visibility pass: reads back the colour buffer only, as RGBA words.
+
+        pyrender's read-back blits both buffers to a second framebuffer, reads and linearises the depth
+        buffer with several numpy passes and reads RGB bytes; the id pass needs none of it (its
+        framebuffer is single-sampled, so the first one already holds the ids). One ``glReadPixels``
+        of ``GL_RGBA``/``GL_UNSIGNED_BYTE`` gives one little-endian word per pixel, red in its low byte:
+        the id is its low 24 bits (alpha, 255, in the high byte). Returns ``(words [H, W] uint32
+        bottom row first, None)``.
+        """
+
+        def _read_main_framebuffer(self, scene, flags):
+            w, h = self._main_fb_dims
+            GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb_ms)
+            GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 4)
+            words = np.empty((h, w), dtype=np.uint32)
+            GL.glReadPixels(0, 0, w, h, GL.GL_RGBA, GL.GL_UNSIGNED_BYTE, words.view(np.uint8))
+            return words, None
+
+    return _IdRenderer
 
 
 class GLRenderer:
@@ -109,7 +132,7 @@ class GLRenderer:
         self._platform = OSMesaPlatform(1, 1)
         self._platform.init_context()
         self._platform.make_current()
-        self._renderer = _single_sample_renderer_class()(1, 1)
+        self._renderer = _single_sample_renderer_class("ids")(1, 1)
         self._renderer._program_cache = ShaderProgramCache(shader_dir=str(_SHADER_DIR))
         self._depth_renderer = _single_sample_renderer_class()(1, 1)   # pyrender's depth-only shaders
         self._forward_renderer = _single_sample_renderer_class(id_passes=False)(1, 1)
@@ -161,9 +184,8 @@ class GLRenderer:
         for b, (pose, yfov, (zn, zf)) in enumerate(zip(poses, yfovs, near_far)):
             cam = self._camera(scene, pose, yfov, width / height, zn, zf)
             scene.main_camera_node = cam
-            color, _ = r.render(scene, flags, seg_node_map=seg)
-            c = color.astype(np.int64)
-            out[b] = c[..., 0] | (c[..., 1] << 8) | (c[..., 2] << 16)
+            words, _ = r.render(scene, flags, seg_node_map=seg)
+            np.bitwise_and(words[::-1], np.uint32(0xFFFFFF), out=out[b], casting="unsafe")   # top row first
             scene.remove_node(cam)
         return out
 

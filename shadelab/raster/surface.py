@@ -23,7 +23,7 @@ import torch
 from shadelab.geometry.frames import F64, tangent_frame, unit
 
 __all__ = ["SceneArrays", "SurfacePoints", "surface_points", "interpolate", "shading_normals",
-           ]
+           "welded_vertex_faces", "face_rings"]
 
 
 class SceneArrays:
@@ -52,6 +52,11 @@ class SceneArrays:
     def vertex_faces(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Faces around each position-welded vertex, as CSR (see :func:`welded_vertex_faces`)."""
         return welded_vertex_faces(self)
+
+    @functools.cached_property
+    def face_rings(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """Faces sharing a welded corner with each face (itself included), as CSR (see :func:`face_rings`)."""
+        return face_rings(self)
 
     @staticmethod
     def of(scene) -> "SceneArrays":
@@ -82,10 +87,29 @@ def welded_vertex_faces(arrays: "SceneArrays") -> tuple[torch.Tensor, torch.Tens
     return corner_w, ptr, faces_sorted
 
 
+def face_rings(arrays: "SceneArrays") -> tuple[torch.Tensor, torch.Tensor]:
+    """The one-ring of every face: the faces sharing a position-welded corner with it, itself included,
+    deduplicated and sorted, as CSR (row pointers ``[F + 1]``, face indices ``[R]``): ring of face f is
+    ``faces[ptr[f]:ptr[f + 1]]``. Built once per scene from :func:`welded_vertex_faces`."""
+    corner_w, ptr, vfaces = arrays.vertex_faces
+    nf = int(arrays.faces.shape[0])
+    owner = torch.arange(nf).repeat_interleave(3)
+    w = corner_w.reshape(-1)
+    counts = ptr[w + 1] - ptr[w]
+    total = int(counts.sum())
+    starts = ptr[w].repeat_interleave(counts)
+    within = torch.arange(total) - (counts.cumsum(0) - counts).repeat_interleave(counts)
+    key = torch.unique(owner.repeat_interleave(counts) * nf + vfaces[starts + within])
+    ring_owner, ring = key // nf, key % nf
+    rptr = torch.cat([torch.zeros(1, dtype=torch.int64), torch.bincount(ring_owner, minlength=nf).cumsum(0)])
+    return rptr, ring
+
+
 def interpolate(arrays: SceneArrays, face: torch.Tensor, bary: torch.Tensor,
                 per_vertex: torch.Tensor) -> torch.Tensor:
     """Barycentric interpolation of ``per_vertex`` ``[V, C]`` at (face ``[M]``, bary ``[M, 3]``): ``[M, C]`` float64."""
-    vals = per_vertex[arrays.faces[face]].to(F64)                                # [M, 3, C]
+    corners = torch.index_select(arrays.faces, 0, face).reshape(-1)             # index_select: the fast gather
+    vals = torch.index_select(per_vertex, 0, corners).reshape(face.shape[0], 3, per_vertex.shape[1]).to(F64)
     return (bary.to(F64)[..., None] * vals).sum(1)
 
 
