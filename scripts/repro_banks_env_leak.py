@@ -28,7 +28,7 @@ from __future__ import annotations
 import argparse
 
 import shadelab as sl
-from shadelab.lab.claims import Claim, make_claim, measure_from
+from shadelab.lab.claims import Claim, main_from, make_claim, measure_from
 from techniques import _envfit as EF
 from techniques.common import environment_of, pixel_frame
 from techniques.registry import technique
@@ -113,10 +113,7 @@ def claims_of(rows: list[dict], args) -> list[Claim]:
 
 
 measure = measure_from(parser, COMPACT, collect, claims_of)
-
-
-def main(argv=None) -> None:
-    collect(parser().parse_args(argv))
+main = main_from(parser, collect)
 
 
 if __name__ == "__main__":

@@ -39,7 +39,7 @@ import torch
 import shadelab as sl
 from metrics import relmse
 from shadelab.lab.bench import median_time
-from shadelab.lab.claims import Claim, make_claim, measure_from
+from shadelab.lab.claims import Claim, main_from, make_claim, measure_from
 from techniques.common import environment_sh
 from techniques import _prtglossy as PG
 from techniques import _shbrdf as SB
@@ -178,10 +178,7 @@ def claims_of(res: dict, args) -> list[Claim]:
 
 
 measure = measure_from(parser, COMPACT, collect, claims_of)
-
-
-def main(argv=None) -> None:
-    collect(parser().parse_args(argv))
+main = main_from(parser, collect)
 
 
 if __name__ == "__main__":

@@ -32,7 +32,7 @@ import torch  # noqa: E402
 
 import shadelab as sl  # noqa: E402
 from metrics import relmse  # noqa: E402
-from shadelab.lab.claims import Claim, make_claim, measure_from  # noqa: E402
+from shadelab.lab.claims import Claim, main_from, make_claim, measure_from  # noqa: E402
 from shadelab.reference.renderer import render_reference  # noqa: E402
 from techniques import _envspec as P  # noqa: E402
 from techniques.registry import technique  # noqa: E402
@@ -131,11 +131,7 @@ def claims_of(res: dict, args) -> list[Claim]:
 
 
 measure = measure_from(parser, COMPACT, collect, claims_of)
-
-
-def main(argv=None) -> int:
-    collect(parser().parse_args(argv))
-    return 0
+main = main_from(parser, collect)
 
 
 if __name__ == "__main__":

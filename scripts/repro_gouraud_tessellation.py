@@ -18,14 +18,12 @@ from __future__ import annotations
 
 import argparse
 import copy
-import statistics
-import time
 
 import torch
 
 import shadelab as sl
 from metrics import relmse
-from shadelab.lab.claims import Claim, make_claim, measure_from
+from shadelab.lab.claims import Claim, main_from, make_claim, measure_from, timed
 from shadelab.reference.renderer import render_reference
 from techniques.registry import technique
 
@@ -42,16 +40,6 @@ def scene_for(shape: str, level: int, exponent: float, kd: float = 0.3) -> sl.Sc
                         "material": {"type": "blinn_phong", "kd": [kd, kd * 0.5, kd * 0.25],
                                      "ks": [0.5, 0.5, 0.5], "exponent": exponent}}]
     return sl.load_scene(spec)
-
-
-def timed(fn, repeats: int = 5) -> tuple[torch.Tensor, float]:
-    out = fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return out, statistics.median(times)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -115,10 +103,7 @@ def claims_of(rows: list[dict], args) -> list[Claim]:
 
 
 measure = measure_from(parser, COMPACT, collect, claims_of)
-
-
-def main(argv=None) -> None:
-    collect(parser().parse_args(argv))
+main = main_from(parser, collect)
 
 
 if __name__ == "__main__":

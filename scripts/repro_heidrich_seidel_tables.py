@@ -23,7 +23,7 @@ import time
 
 import shadelab as sl
 from metrics import relmse
-from shadelab.lab.claims import Claim, make_claim, measure_from
+from shadelab.lab.claims import Claim, main_from, make_claim, measure_from
 from techniques.common import direct_delta
 from techniques.registry import technique
 
@@ -100,10 +100,7 @@ def claims_of(res: dict, args) -> list[Claim]:
 
 
 measure = measure_from(parser, COMPACT, collect, claims_of)
-
-
-def main(argv=None) -> None:
-    collect(parser().parse_args(argv))
+main = main_from(parser, collect)
 
 
 if __name__ == "__main__":

@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import shadelab as sl  # noqa: E402
-from shadelab.lab.claims import Claim, make_claim, measure_from  # noqa: E402
+from shadelab.lab.claims import Claim, main_from, make_claim, measure_from  # noqa: E402
 from shadelab.reference.renderer import render_reference  # noqa: E402
 from techniques.registry import technique  # noqa: E402
 
@@ -165,11 +165,7 @@ def claims_of(rows: list[dict], args) -> list[Claim]:
 
 
 measure = measure_from(parser, COMPACT, collect, claims_of)
-
-
-def main(argv=None) -> int:
-    collect(parser().parse_args(argv))
-    return 0
+main = main_from(parser, collect)
 
 
 if __name__ == "__main__":

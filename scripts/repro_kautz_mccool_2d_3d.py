@@ -19,7 +19,7 @@ import argparse
 import time
 
 import shadelab as sl
-from shadelab.lab.claims import Claim, make_claim, measure_from
+from shadelab.lab.claims import Claim, main_from, make_claim, measure_from
 from metrics import compare
 from techniques.registry import technique
 
@@ -107,10 +107,7 @@ def claims_of(rows: list[dict], args) -> list[Claim]:
 
 
 measure = measure_from(parser, COMPACT, collect, claims_of)
-
-
-def main(argv=None) -> None:
-    collect(parser().parse_args(argv))
+main = main_from(parser, collect)
 
 
 if __name__ == "__main__":

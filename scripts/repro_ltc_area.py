@@ -30,7 +30,7 @@ import torch
 
 import shadelab as sl
 from metrics import compare
-from shadelab.lab.claims import Claim, fmt, make_claim
+from shadelab.lab.claims import Claim, fmt, main_from, make_claim
 from shadelab.reference.renderer import render_reference
 from techniques import _ltc
 from shadelab.lighting.lights import PointLight
@@ -143,11 +143,7 @@ def measure(compact: bool = False, echo=None) -> list[Claim]:
     return claims_of(collect(args, echo or (lambda *a, **k: None)), args)
 
 
-def main(argv=None) -> None:
-    args = parser().parse_args(argv)
-    res = collect(args)
-    for c in claims_of(res, args):
-        print(f"{c.id}: {c.verdict} {c.condition} ({c.figure})")
+main = main_from(parser, collect, claims_of)
 
 
 if __name__ == "__main__":

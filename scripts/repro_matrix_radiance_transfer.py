@@ -32,7 +32,7 @@ import torch
 import shadelab as sl
 import metrics
 from shadelab.lab.bench import median_time
-from shadelab.lab.claims import Claim, make_claim, measure_from
+from shadelab.lab.claims import Claim, main_from, make_claim, measure_from
 from techniques.registry import get_class, list_techniques, technique
 
 SCENE = {
@@ -160,10 +160,7 @@ def claims_of(res: dict, args) -> list[Claim]:
 
 
 measure = measure_from(parser, COMPACT, collect, claims_of)
-
-
-def main(argv=None) -> None:
-    collect(parser().parse_args(argv))
+main = main_from(parser, collect)
 
 
 if __name__ == "__main__":

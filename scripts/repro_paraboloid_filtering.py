@@ -34,7 +34,7 @@ import time
 import torch
 
 import shadelab as sl
-from shadelab.lab.claims import Claim, make_claim, measure_from
+from shadelab.lab.claims import Claim, main_from, make_claim, measure_from
 from shadelab.lighting.envmap import EnvMap
 from shadelab.lighting.parameterizations import paraboloid_lookup, paraboloid_project
 from techniques import _envspec as PF
@@ -144,10 +144,7 @@ def claims_of(res: dict, args) -> list[Claim]:
 
 
 measure = measure_from(parser, COMPACT, collect, claims_of)
-
-
-def main(argv=None):
-    collect(parser().parse_args(argv))
+main = main_from(parser, collect)
 
 
 if __name__ == "__main__":

@@ -21,7 +21,7 @@ from pathlib import Path
 import torch
 
 import shadelab as sl
-from shadelab.lab.claims import Claim, make_claim
+from shadelab.lab.claims import Claim, main_from, make_claim
 from techniques import _transfer
 from techniques._vertex import vertex_surface
 from techniques.registry import technique
@@ -106,8 +106,7 @@ def measure(compact: bool = False, echo=None) -> list[Claim]:
     return claims_of(collect(args, echo or (lambda *a, **k: None)), args)
 
 
-def main(argv=None) -> None:
-    collect(parser().parse_args(argv))
+main = main_from(parser, collect)
 
 
 if __name__ == "__main__":

@@ -31,7 +31,7 @@ import torch
 import shadelab as sl
 from shadelab.lab.bench import best_time
 from metrics import relmse
-from shadelab.lab.claims import Claim, make_claim, measure_from
+from shadelab.lab.claims import Claim, main_from, make_claim, measure_from
 from techniques import _envspec as P
 from techniques import sg_lighting as SGT
 from techniques import sh_irradiance as SHT
@@ -139,13 +139,7 @@ def claims_of(rows: list[dict], args) -> list[Claim]:
 
 
 measure = measure_from(parser, COMPACT, collect, claims_of)
-
-
-def main(argv=None) -> None:
-    args = parser().parse_args(argv)
-    rows = collect(args)
-    for c in claims_of(rows, args):
-        print(f"- {c.id}: {c.verdict}{' (' + c.condition + ')' if c.condition else ''}: {c.figure}")
+main = main_from(parser, collect, claims_of)
 
 
 if __name__ == "__main__":

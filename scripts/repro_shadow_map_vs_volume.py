@@ -29,7 +29,7 @@ import torch
 
 import shadelab as sl
 import metrics
-from shadelab.lab.claims import Claim, make_claim, measure_from
+from shadelab.lab.claims import Claim, main_from, make_claim, measure_from
 from shadelab.lighting.lights import incident
 from shadelab.geometry.rays import RayScene
 from shadelab.reference.renderer import render_reference
@@ -157,10 +157,7 @@ def claims_of(rows: list[dict], args) -> list[Claim]:
 
 
 measure = measure_from(parser, COMPACT, collect, claims_of)
-
-
-def main(argv=None) -> None:
-    collect(parser().parse_args(argv))
+main = main_from(parser, collect)
 
 
 if __name__ == "__main__":

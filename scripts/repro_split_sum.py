@@ -34,7 +34,7 @@ import torch
 
 import shadelab as sl
 from metrics import compare
-from shadelab.lab.claims import Claim, fmt, make_claim, measure_from
+from shadelab.lab.claims import Claim, fmt, main_from, make_claim, measure_from
 from shadelab.reference.renderer import render_reference
 from shadelab.scene import read_yaml
 from techniques import split_sum as SS
@@ -183,13 +183,7 @@ def claims_of(res: dict, args) -> list[Claim]:
 
 
 measure = measure_from(parser, COMPACT, collect, claims_of)
-
-
-def main(argv=None):
-    args = parser().parse_args(argv)
-    res = collect(args)
-    for c in claims_of(res, args):
-        print(f"\n{c.id}: {c.verdict}{(' (' + c.condition + ')') if c.condition else ''}\n  {c.figure}")
+main = main_from(parser, collect, claims_of)
 
 
 if __name__ == "__main__":

@@ -28,7 +28,7 @@ import time
 import torch
 
 import shadelab as sl
-from shadelab.lab.claims import Claim, make_claim, measure_from
+from shadelab.lab.claims import Claim, main_from, make_claim, measure_from
 from techniques.common import direct_delta
 from techniques.registry import technique
 
@@ -156,10 +156,7 @@ def claims_of(rows: list, args) -> list[Claim]:
 
 
 measure = measure_from(parser, COMPACT, collect, claims_of)
-
-
-def main(argv=None) -> None:
-    collect(parser().parse_args(argv))
+main = main_from(parser, collect)
 
 
 if __name__ == "__main__":

@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import statistics
 import time
 from pathlib import Path
 
@@ -48,7 +47,7 @@ import numpy as np
 import torch
 
 import shadelab as sl
-from shadelab.lab.claims import Claim, fmt, make_claim, measure_from
+from shadelab.lab.claims import Claim, fmt, main_from, make_claim, measure_from, timed
 from metrics import relmse
 from metrics.display import reference_p99, tonemap
 from shadelab.imageio import write_png
@@ -77,16 +76,6 @@ def total_variation(img: torch.Tensor, mask: torch.Tensor) -> float:
         both = ma & mb
         tv += float((a - b).abs()[both].sum())
     return tv
-
-
-def timed(fn, repeats: int = 5) -> tuple[object, float]:
-    fn()
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t)
-    return out, statistics.median(times)
 
 
 def embree_rate(scene, rays: int = 1 << 20) -> float:
@@ -298,10 +287,7 @@ def claims_of(res: dict, args) -> list[Claim]:
 
 
 measure = measure_from(parser, COMPACT, collect, claims_of)
-
-
-def main(argv=None) -> None:
-    collect(parser().parse_args(argv))
+main = main_from(parser, collect)
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ import math
 import torch
 
 from shadelab.brdf import texture
-from shadelab.brdf.bump import height_gradient
+from shadelab.brdf.bump import height_gradient, uv_jacobian
 from shadelab.brdf.shading import Frame, shading_frame
 from shadelab.brdf.texture import ImageTexture, dequantize, quantize
 from shadelab.geometry.frames import tangent_frame
@@ -355,13 +355,10 @@ def texel_bump_matrices(mesh, resolution: int) -> torch.Tensor:
     R = resolution
     corners = mesh.vertices[mesh.faces].to(F64)                           # [F, 3, 3]
     cuv = mesh.uvs[mesh.faces].to(F64)                                     # [F, 3, 2]
+    pu, pv, det, inv = uv_jacobian(corners, cuv, min_det=1e-14)           # 0 where the UV map is degenerate
+    ok = det.abs() > 1e-14
     e1, e2 = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
     d1, d2 = cuv[:, 1] - cuv[:, 0], cuv[:, 2] - cuv[:, 0]
-    det = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]
-    ok = det.abs() > 1e-14
-    inv = torch.where(ok, 1.0 / torch.where(ok, det, torch.ones_like(det)), torch.zeros_like(det))[:, None]
-    pu = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * inv
-    pv = (e2 * d1[:, 0:1] - e1 * d2[:, 0:1]) * inv
     n = torch.nn.functional.normalize(torch.linalg.cross(e1, e2), dim=-1)
     cross = torch.linalg.cross(pu, pv)
     n = torch.where(((cross * n).sum(-1, keepdim=True) < 0), -n, n)       # on the side of P_u x P_v

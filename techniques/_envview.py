@@ -42,7 +42,7 @@ from shadelab.geometry.frames import tangent_frame
 from shadelab.lighting.envmap import cube_coords
 
 from .common import environment_reason
-from .registry import Technique
+from .registry import FRAME_CHANNELS, Technique
 
 F64 = torch.float64
 RHO_MAX = 0.9995          # sphere-map radius clip: n . v >= 0.0316 at the rim texels
@@ -297,7 +297,7 @@ class ViewDependentEnvMap(Technique):
 
     capabilities = frozenset({"isotropic"})
     reads = frozenset({"materials", "lights"})
-    needs = ("geometric_normal", "shading_normal", "tangent", "view")
+    needs = FRAME_CHANNELS
 
     def supports(self, scene) -> str | None:
         return envview_support(scene)

@@ -31,7 +31,7 @@ from shadelab.brdf import texture
 from shadelab.lighting.parameterizations import paraboloid_project, paraboloid_unproject
 
 from .common import delta_light_reason, shade_delta
-from .registry import Technique
+from .registry import SHADING_CHANNELS, Technique
 
 __all__ = ["texel_centres", "texel_directions", "texel_solid_angle", "to_parabolic", "from_parabolic",
            "bilinear_stencil", "lookup", "upper", "clamp_difference", "homogeneous_reason", "eval_f",
@@ -180,7 +180,7 @@ class Factorization(Technique):
 
     capabilities = frozenset({"isotropic", "anisotropic", "dynamic_lighting"})
     reads = frozenset({"materials"})
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+    needs = SHADING_CHANNELS
     unsupported = ("shift_variant_textured", "cook_torrance_textured", "mirror_sphere_point", "lambert_sphere_studio",
                    "unlit_teapot")
 

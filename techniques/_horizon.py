@@ -41,7 +41,7 @@ import torch
 from shadelab.brdf import texture
 
 from .common import delta_light_reason
-from .registry import Technique
+from .registry import SHADING_CHANNELS, Technique
 
 F64 = torch.float64
 
@@ -154,7 +154,7 @@ class HorizonTechnique(Technique):
 
     capabilities = frozenset({"bump_mapping", "self_shadowing", "dynamic_lighting"})
     reads = frozenset({"geometry", "materials"})
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view", "uv")
+    needs = SHADING_CHANNELS + ("uv",)
     probes = ("heightfield_grazing", "bump_plane")
     unsupported = ("blinn_phong_teapot", "heightfield_sky")
 

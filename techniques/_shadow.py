@@ -14,7 +14,7 @@ import torch
 from shadelab.lighting.lights import DirectionalLight, PointLight
 
 from .common import delta_light_reason
-from .registry import Technique
+from .registry import SHADING_CHANNELS, Technique
 
 F64 = torch.float64
 
@@ -40,7 +40,7 @@ class ShadowTechnique(Technique):
 
     capabilities = frozenset({"self_shadowing"})
     reads = frozenset({"geometry", "lights"})
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+    needs = SHADING_CHANNELS
     probes = ("shadow_point", "shadow_sun", "textured_blinn_phong")
     unsupported = ("blinn_phong_teapot", "lambert_sphere_studio", "unlit_teapot")
 

@@ -32,7 +32,7 @@ from shadelab.brdf import texture
 from shadelab.brdf.texture import PRECISIONS
 from shadelab.schema import String
 
-from .registry import Technique, param
+from .registry import SHADING_CHANNELS, Technique, param
 
 __all__ = ["texel_centres", "ends_domain", "build_1d", "build_2d", "lookup_1d", "lookup_2d"]
 
@@ -124,4 +124,4 @@ class TableTechnique(Technique):
 
     knob = "resolution"
     reads = frozenset({"materials"})
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+    needs = SHADING_CHANNELS

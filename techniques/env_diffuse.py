@@ -37,8 +37,8 @@ import torch
 from shadelab.schema import Integer
 
 from . import _envspec as P
-from .common import diffuse_image, environment_of, environment_reason, models_of, pixel_frame
-from .registry import Technique, param, register
+from .common import diffuse_image, environment_of, environment_reason, model_reason, pixel_frame
+from .registry import SHADING_CHANNELS, Technique, param, register
 
 
 @dataclass(frozen=True)
@@ -55,7 +55,7 @@ class EnvDiffuse(Technique):
     Params = Params
     knob = "resolution"
     reads = frozenset({"lights"})
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+    needs = SHADING_CHANNELS
     probes = ("lambert_sphere_studio", "lambert_sphere_studio_point",
               "textured_lambert_sphere_studio")
     unsupported = ("phong_spheres_sky", "diffuse_corner")
@@ -64,10 +64,7 @@ class EnvDiffuse(Technique):
                 {"resolution": 16, "parameterization": "latlong"})
 
     def supports(self, scene) -> str | None:
-        others = models_of(scene) - {"lambert"}
-        if others:
-            return f"needs lambert materials; the scene has {', '.join(sorted(others))}"
-        return environment_reason(scene)
+        return model_reason(scene, {"lambert"}) or environment_reason(scene)
 
     def precompute(self, scene) -> dict:
         """``{"param": str, "irradiance": image float32}``: E(n) at the texel directions (world)."""

@@ -47,7 +47,7 @@ from . import _envspec as PF
 from .common import (
     environment_of,
 )
-from .registry import Technique, param, register
+from .registry import SHADING_CHANNELS, Technique, param, register
 
 VARIANTS = {"plain": "phong", "fresnel": "phong_fresnel"}
 
@@ -68,7 +68,7 @@ class EnvPhong(Technique):
     Params = Params
     knob = "resolution"
     reads = frozenset({"materials", "lights"})
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+    needs = SHADING_CHANNELS
     probes = ("phong_sphere_studio", "textured_lambert_sphere_studio")
     unsupported = ("phong_textured_exponent_sky", "ward_sphere_sky", "blinn_phong_teapot")
     extremes = ({"resolution": 2, "parameterization": "latlong"}, {"resolution": 2, "parameterization": "cube"},

@@ -42,8 +42,8 @@ from shadelab.brdf.shading import front_facing, lit_side
 from shadelab.schema import Integer
 
 from . import _envspec as P
-from .common import environment_of, environment_reason, models_of, object_groups, pixel_frame
-from .registry import Technique, param, register
+from .common import environment_of, environment_reason, model_reason, object_groups, pixel_frame
+from .registry import FRAME_CHANNELS, Technique, param, register
 
 
 @dataclass(frozen=True)
@@ -62,7 +62,7 @@ class EnvSpecular(Technique):
     Params = Params
     knob = "resolution"
     reads = frozenset({"lights"})
-    needs = ("geometric_normal", "shading_normal", "tangent", "view")
+    needs = FRAME_CHANNELS
     probes = ("mirror_sphere_sky",)
     unsupported = ("mirror_sphere_point", "lambert_sphere_studio")
     extremes = ({"resolution": 2, "parameterization": "latlong"}, {"resolution": 2, "parameterization": "cube"},
@@ -71,10 +71,7 @@ class EnvSpecular(Technique):
                 {"resolution": 64, "parameterization": "cube", "supersample": 0})
 
     def supports(self, scene) -> str | None:
-        others = models_of(scene) - {"mirror"}
-        if others:
-            return f"needs mirror materials; the scene has {', '.join(sorted(others))}"
-        return environment_reason(scene)
+        return model_reason(scene, {"mirror"}) or environment_reason(scene)
 
     def precompute(self, scene) -> dict:
         """``{"param": str, "map": image float32}`` (world frame; shape per

@@ -209,7 +209,6 @@ class MatrixRadianceTransfer(Technique):
     Params = Params
     knob = "terms"
     reads = frozenset({"geometry", "materials"})
-    react_reads = frozenset({"lights"})
     needs = ("geometric_normal", "view")
     probes = ("glossy_teapot_sky", "ward_sphere_sky", "phong_sphere_studio", "lafortune_aniso_studio",
               "banks_torus_studio", "lambert_sphere_studio")

@@ -34,7 +34,6 @@ class OpenGLGouraud(Technique):
     survey = "§6.1 [7]"
     description = "fixed-function OpenGL: Blinn-Phong per vertex (local viewer), Gouraud-interpolated"
     capabilities = frozenset({"certain_isotropic", "dynamic_lighting", "dynamic_objects"})
-    reads = frozenset()
     needs = ("geometric_normal", "view")
     probes = ("blinn_phong_teapot", "heightfield_grazing", "textured_blinn_phong")
     unsupported = ("cook_torrance_spheres", "lambert_sphere_studio", "unlit_teapot")

@@ -68,7 +68,7 @@ from . import _envspec as PF
 from .common import (
     environment_of,
 )
-from .registry import Technique, param, register
+from .registry import SHADING_CHANNELS, Technique, param, register
 
 __all__ = ["SH_BANDS", "VARIANTS", "ParaboloidFiltering", "filter_level", "level_plan", "resample_extended"]
 
@@ -215,8 +215,7 @@ class ParaboloidFiltering(Technique):
     Params = Params
     knob = "resolution"
     reads = frozenset({"materials"})
-    react_reads = frozenset({"lights"})
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+    needs = SHADING_CHANNELS
     probes = ("phong_sphere_studio", "phong_spheres_sky", "textured_lambert_sphere_studio")
     unsupported = ("phong_textured_exponent_sky", "ward_sphere_sky", "blinn_phong_teapot", "mirror_sphere_sky")
     extremes = ({"resolution": 4}, {"resolution": 4, "kernel_radius": 2, "variant": "small"},

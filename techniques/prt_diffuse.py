@@ -107,7 +107,6 @@ class PRTDiffuse(Technique):
     Params = Params
     knob = "rays"
     reads = frozenset({"geometry", "materials"})
-    react_reads = frozenset({"lights"})
     needs = ("geometric_normal", "view")
     probes = ("prt_torus_ground_studio", "prt_torus_ground_studio_bounce", "prt_textured_torus_ground_studio",
               "lambert_sphere_studio", "lambert_sphere_sky")

@@ -14,7 +14,8 @@ the key. It declares:
 - ``reads``: the scene parts its precompute depends on (subset of ``geometry``, ``materials``,
   ``lights``); the precompute's cache key hashes exactly those parts, the parameters and the code, so a
   light that moves reuses every precompute that does not read lights;
-- ``needs``: the G-buffer channels its kernel reads (only these are derived);
+- ``needs``: the G-buffer channels its kernel reads (only these are derived); most kernels read the
+  hemisphere rule's frame (:data:`FRAME_CHANNELS`) or that and the position (:data:`SHADING_CHANNELS`);
 - ``supports(scene) -> None | reason``; ``precompute(scene) -> state`` (pure: a dict of tensors and plain
   values, cached, timed once); ``shade(gbuffer, scene, state) -> [B, H, W, 3]`` linear radiance, 0 on
   the background;
@@ -27,7 +28,9 @@ the key. It declares:
   parts in ``react_reads`` (disjoint from ``reads``; for the §7.4 techniques the lights: projecting or
   filtering a new environment). Its cache key adds those parts to the precompute's, it is timed apart
   (results.csv's ``react_s``), and a new environment re-runs it alone: what depends on geometry and
-  materials only is not recomputed. ``prepare(scene)`` is both steps, for callers without a cache.
+  materials only is not recomputed. ``prepare(scene)`` is both steps, for callers without a cache. A
+  class that defines ``react`` and declares no ``react_reads`` (itself or a base) reacts to the lights
+  (:data:`REACTS_TO`, set by ``register``), so the runner never skips a reaction a class defines.
 
 Nothing outside a technique reaches into its state: the runner only passes it from precompute to shade.
 
@@ -57,7 +60,7 @@ from shadelab.errors import ConfigError
 from shadelab.raster.gbuffer import CHANNELS
 from shadelab.schema import Ctx, Spec
 
-__all__ = ["FIGURE11", "SCENE_PARTS", "ENTRY_POINT_GROUP", "Technique", "register", "technique", "get_class",
+__all__ = ["FIGURE11", "SCENE_PARTS", "FRAME_CHANNELS", "SHADING_CHANNELS", "REACTS_TO", "ENTRY_POINT_GROUP", "Technique", "register", "technique", "get_class",
            "list_techniques", "load_plugin", "param", "REGISTRY"]
 
 #: The survey's Figure 11 columns, in its order.
@@ -65,6 +68,16 @@ FIGURE11 = ("diffuse", "certain_isotropic", "certain_anisotropic", "isotropic", 
             "shift_variant", "bump_mapping", "self_shadowing", "interreflections", "dynamic_lighting",
             "dynamic_objects")
 SCENE_PARTS = ("geometry", "materials", "lights")
+#: The G-buffer channels of the hemisphere rule's frame at a pixel (world, ``[B, H, W, 3]`` each): what
+#: :func:`techniques.common.pixel_frame` reads (``shading_frame(shading_normal, geometric_normal, tangent,
+#: view)``); the ``needs`` of a kernel that shades in that frame without the position.
+FRAME_CHANNELS = ("geometric_normal", "shading_normal", "tangent", "view")
+#: The position and the frame (world, ``[B, H, W, 3]`` each): what :func:`techniques.common.shade_delta`
+#: reads to loop over point and directional lights; the ``needs`` of most techniques.
+SHADING_CHANNELS = ("position",) + FRAME_CHANNELS
+#: ``react_reads`` of a class that defines ``react`` and declares none: the lights (the §7.4 techniques
+#: project or filter the environment there).
+REACTS_TO = frozenset({"lights"})
 #: The entry-point group through which an installed distribution adds techniques.
 ENTRY_POINT_GROUP = "shadelab.techniques"
 
@@ -208,6 +221,8 @@ def register(key: str):
         bad = set(cls.reads) - set(SCENE_PARTS)
         if bad:
             raise ValueError(f"technique {key!r}: unknown scene parts in reads {sorted(bad)}")
+        if not cls.react_reads and cls.react is not Technique.react:
+            cls.react_reads = REACTS_TO
         bad = set(cls.react_reads) - set(SCENE_PARTS)
         if bad:
             raise ValueError(f"technique {key!r}: unknown scene parts in react_reads {sorted(bad)}")

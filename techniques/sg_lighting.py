@@ -58,7 +58,7 @@ from .common import (
     object_groups,
     pixel_frame,
 )
-from .registry import Technique, param, register
+from .registry import SHADING_CHANNELS, Technique, param, register
 
 __all__ = ["SGLighting", "MODELS", "irradiance", "sharpness_of"]
 
@@ -98,9 +98,7 @@ class SGLighting(Technique):
     capabilities = frozenset({"diffuse", "dynamic_lighting", "dynamic_objects"})
     Params = Params
     knob = "lobes"
-    reads = frozenset()
-    react_reads = frozenset({"lights"})
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+    needs = SHADING_CHANNELS
     probes = ("lambert_sphere_studio", "lambert_sphere_sky", "ggx_sphere_studio", "ggx_spheres_sky",
               "textured_lambert_sphere_studio", "lambert_sphere_studio_point")
     unsupported = ("rect_ground", "glossy_teapot_sky", "phong_spheres_sky", "ggx_sphere_rect")

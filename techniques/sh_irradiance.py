@@ -75,7 +75,7 @@ from shadelab.lighting.sh import (
 from shadelab.schema import Integer, String
 
 from .common import diffuse_image, environment_reason, environment_sh, model_reason, pixel_frame
-from .registry import Technique, param, register
+from .registry import SHADING_CHANNELS, Technique, param, register
 
 __all__ = [
     "WINDOWS",
@@ -282,9 +282,7 @@ class SHIrradiance(Technique):
     capabilities = frozenset({"diffuse", "dynamic_lighting", "dynamic_objects"})
     Params = Params
     knob = "bands"
-    reads = frozenset()
-    react_reads = frozenset({"lights"})
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+    needs = SHADING_CHANNELS
     probes = ("lambert_sphere_studio", "textured_lambert_sphere_studio", "lambert_sphere_studio_point",
               "lambert_sphere_sky", "lambert_sphere_sh_random")
     unsupported = ("phong_spheres_sky", "diffuse_corner")

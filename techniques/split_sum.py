@@ -127,7 +127,7 @@ from .common import (
     object_groups,
     pixel_frame,
 )
-from .registry import Technique, param, register
+from .registry import SHADING_CHANNELS, Technique, param, register
 
 __all__ = ["SplitSum", "VARIANTS", "dfg_table", "dfg_lookup", "chain_levels", "level_alphas",
            "lod_of_alpha", "source_mips", "source_lookup", "prefilter_level", "prefiltered_chain",
@@ -350,9 +350,7 @@ class SplitSum(Technique):
     capabilities = frozenset({"certain_isotropic", "shift_variant", "dynamic_lighting", "dynamic_objects"})
     Params = Params
     knob = "resolution"
-    reads = frozenset()
-    react_reads = frozenset({"lights"})
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+    needs = SHADING_CHANNELS
     probes = ("ggx_sphere_studio", "ggx_spheres_sky")
     unsupported = ("rect_ground", "glossy_teapot_sky", "ward_sphere_sky")
     extremes = ({"resolution": 2, "samples": 1, "lut_resolution": 2},

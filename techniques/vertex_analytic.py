@@ -34,7 +34,6 @@ class VertexAnalytic(Technique):
     survey = "§6.2.1 [62, 56]"
     description = "an analytic isotropic BRDF (Minnaert [56] as in [62]) per vertex, Gouraud-interpolated"
     capabilities = frozenset({"certain_isotropic"})
-    reads = frozenset()
     needs = ("geometric_normal", "view")
     probes = ("minnaert_torus", "textured_blinn_phong")
     unsupported = ("ward_torus", "banks_torus", "lafortune_aniso_point", "shift_variant_textured",

@@ -69,7 +69,6 @@ class VertexInterreflection(Technique):
     Params = Params
     knob = "directions"
     reads = frozenset({"geometry"})
-    react_reads = frozenset({"lights"})
     needs = ("geometric_normal", "view")
     probes = ("diffuse_corner", "textured_diffuse_corner")
     unsupported = ("diffuse_corner_direct", "blinn_phong_teapot", "lambert_sphere_studio")

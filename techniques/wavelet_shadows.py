@@ -109,7 +109,7 @@ from ._transfer import ray_offset, scene_rays, visible_pairs
 from ._vertex import vertex_surface
 from .common import (delta_lights, diffuse_image, direct_delta, environment_of, environment_reason,
                      model_reason, object_groups, pixel_frame)
-from .registry import Technique, param, register
+from .registry import SHADING_CHANNELS, Technique, param, register
 
 __all__ = ["WaveletShadows", "RESOLUTIONS", "SAMPLINGS", "vertex_transfer", "pixel_transfer", "cube_lighting",
            "supersampling", "select", "vertex_irradiance"]
@@ -275,8 +275,7 @@ class WaveletShadows(Technique):
     Params = Params
     knob = "coefficients"
     reads = frozenset({"geometry"})
-    react_reads = frozenset({"lights"})
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+    needs = SHADING_CHANNELS
     probes = ("prt_torus_ground_studio", "prt_textured_torus_ground_studio", "lambert_sphere_studio_point")
     unsupported = ("prt_glossy_torus_ground_studio", "prt_ward_torus_ground_studio", "diffuse_corner",
                    "phong_sphere_studio")

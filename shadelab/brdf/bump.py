@@ -23,21 +23,30 @@ import torch
 from shadelab.geometry.frames import orthonormal_tangent, unit
 from shadelab.brdf.texture import ImageTexture, Texture
 
-__all__ = ["perturb_normal", "surface_derivatives", "height_gradient"]
+__all__ = ["perturb_normal", "surface_derivatives", "uv_jacobian", "height_gradient"]
+
+
+def uv_jacobian(corners: torch.Tensor, corner_uvs: torch.Tensor, min_det: float = 1e-300):
+    """``(dP/du, dP/dv, det, inv)`` of triangles ``[N, 3, 3]`` (world) with texture coordinates
+    ``[N, 3, 2]``: the derivatives ``[N, 3]`` (world), the determinant ``det`` ``[N]`` of the UV edges
+    (twice the signed UV area) and ``inv`` ``[N, 1]``, 1/det, or 0 where ``|det| <= min_det`` (a
+    degenerate UV map, whose derivatives are then 0)."""
+    e1, e2 = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
+    d1, d2 = corner_uvs[:, 1] - corner_uvs[:, 0], corner_uvs[:, 2] - corner_uvs[:, 0]
+    det = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]
+    ok = det.abs() > min_det
+    inv = torch.where(ok, 1.0 / torch.where(ok, det, torch.ones_like(det)), torch.zeros_like(det))[:, None]
+    dpdu = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * inv
+    dpdv = (e2 * d1[:, 0:1] - e1 * d2[:, 0:1]) * inv
+    return dpdu, dpdv, det, inv
 
 
 def surface_derivatives(corners: torch.Tensor, corner_uvs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """dP/du and dP/dv ``[N, 3]`` of triangles ``[N, 3, 3]`` with texture coordinates ``[N, 3, 2]``.
 
-    Triangles with a degenerate UV map get zero derivatives.
+    Triangles with a degenerate UV map get zero derivatives (:func:`uv_jacobian`).
     """
-    e1, e2 = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
-    d1, d2 = corner_uvs[:, 1] - corner_uvs[:, 0], corner_uvs[:, 2] - corner_uvs[:, 0]
-    det = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]
-    ok = det.abs() > 1e-300
-    inv = torch.where(ok, 1.0 / torch.where(ok, det, torch.ones_like(det)), torch.zeros_like(det))[:, None]
-    dpdu = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * inv
-    dpdv = (e2 * d1[:, 0:1] - e1 * d2[:, 0:1]) * inv
+    dpdu, dpdv, _, _ = uv_jacobian(corners, corner_uvs)
     return dpdu, dpdv
 
 

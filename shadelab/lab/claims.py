@@ -27,6 +27,7 @@ from __future__ import annotations
 import csv
 import importlib.util
 import io
+import statistics
 import time
 import traceback
 from dataclasses import asdict, dataclass, fields, replace
@@ -34,7 +35,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
 __all__ = ["Claim", "HOLDS", "CONDITION", "REFUTED", "FAILED", "VERDICTS", "SCRIPTS", "UNMEASURED",
-           "judge", "make_claim", "measure_from", "failed_claim", "load_script", "run_claims", "claims_markdown",
+           "judge", "make_claim", "measure_from", "main_from", "verdict_line", "timed", "failed_claim", "load_script", "run_claims", "claims_markdown",
            "claims_csv", "write_claims", "unmeasured_markdown", "fmt"]
 
 HOLDS = "holds"
@@ -134,6 +135,39 @@ def measure_from(parser: Callable[[], Any], compact_args: list[str], collect: Ca
         args = parser().parse_args(compact_args if compact else [])
         return claims_of(collect(args, echo or (lambda *a, **k: None)), args)
     return measure
+
+
+def main_from(parser: Callable[[], Any], collect: Callable[..., Any],
+              claims_of: Callable[[Any, Any], list[Claim]] | None = None) -> Callable[..., int]:
+    """The command line of a claim script, ``main(argv=None) -> 0``: ``argv`` parsed by ``parser()``,
+    ``collect(args)`` run (it prints the script's tables); with ``claims_of``, then one
+    :func:`verdict_line` per claim of ``claims_of(rows, args)``."""
+    def main(argv=None) -> int:
+        args = parser().parse_args(argv)
+        rows = collect(args)
+        if claims_of is not None:
+            for c in claims_of(rows, args):
+                print(verdict_line(c))
+        return 0
+    return main
+
+
+def verdict_line(claim: Claim) -> str:
+    """``id: verdict (condition): figure`` (no parentheses without a condition)."""
+    condition = f" ({claim.condition})" if claim.condition else ""
+    return f"{claim.id}: {claim.verdict}{condition}: {claim.figure}"
+
+
+def timed(fn: Callable[[], Any], repeats: int = 5) -> tuple[Any, float]:
+    """``(fn()'s result, the median wall time of one call in seconds)`` over ``repeats`` calls after
+    one untimed warm-up call."""
+    out = fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return out, statistics.median(times)
 
 
 def make_claim(id: str, source: str, claim: str, *, config: str, rule: str, cases: Mapping[str, Any],

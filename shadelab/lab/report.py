@@ -44,6 +44,7 @@ import re
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
+from metrics.tables import format_cell
 from shadelab.errors import ConfigError
 from shadelab.imageio import atomic_path
 
@@ -186,19 +187,6 @@ def _read_json(path: Path) -> dict:
     return doc if isinstance(doc, dict) else {}
 
 
-def _text(value: Any) -> str:
-    """A row-file value as results.csv writes it (the report reads both alike)."""
-    if value is None:
-        return ""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        return repr(value)
-    if isinstance(value, (dict, list, tuple)):
-        return json.dumps(value, sort_keys=True)
-    return str(value)
-
-
 def _read_rows(d: Path, meta: dict) -> tuple[list[dict], list[str], str]:
     """(rows as text dicts, columns, where they came from)."""
     csv_path = d / "results.csv"
@@ -215,7 +203,8 @@ def _read_rows(d: Path, meta: dict) -> tuple[list[dict], list[str], str]:
             rows.append(doc)
     rows.sort(key=lambda r: tuple(r.get("order") or (0, 0)))
     cols = list(meta.get("columns") or dict.fromkeys(k for r in rows for k in r if k not in ("order", "inputs", "traceback")))
-    return [{c: _text(r.get(c)) for c in cols} for r in rows], cols, "rows/"
+    # a row-file value as results.csv writes it (the report reads both alike)
+    return [{c: format_cell(r.get(c)) for c in cols} for r in rows], cols, "rows/"
 
 
 def _canon(sp: Any) -> str:

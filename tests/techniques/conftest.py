@@ -14,6 +14,7 @@ changed) that the dynamic-scene checks need.
 from __future__ import annotations
 
 import copy
+import functools
 import math
 from collections.abc import Callable
 from pathlib import Path
@@ -76,6 +77,35 @@ def probe(name: str):
     return wrap
 
 
+#: The probes that are a scene file of configs/scenes, coarsened: probe name -> (the file, the level
+#: :func:`_coarsen` caps its meshes at (None: the file's own), what the scene holds).
+FILE_PROBES: dict[str, tuple[str, int | None, str]] = {
+    "shadow_point": ("shadow_probe_point", 2, "casters over a ground plane, one point light, shadows on"),
+    "shadow_sun": ("shadow_probe_sun", 2, "the same under a directional light"),
+    "cook_torrance_spheres": ("tables_ct_spheres", 3, "homogeneous Cook-Torrance spheres and ground, point + sun"),
+    "banks_torus": ("tables_banks_torus", 3, "a Banks torus (fibres along the UV tangent), Banks ground"),
+    "shift_variant_textured": ("tables_sv_textured", 3, "textured Ashikhmin-Shirley, normal-mapped Ward, Lafortune"),
+    "sbrdf_sphere": ("sbrdf_sphere", 3, "one Ward sphere with checker k_d and alpha_x, point + sun"),
+    "ward_torus": ("factor_anisotropic", 3, "an anisotropic Ward torus under a point light"),
+    "bump_plane": ("bump_plane", None, "a Blinn-Phong plane with a height map (an EXR), point + low sun"),
+    "heightfield_grazing": ("heightfield_grazing", 3, "a displaced height field under a grazing sun, shadows on"),
+    "heightfield_bounce": ("heightfield_bounce", 3, "a deep Lambertian height field, shadows and one bounce"),
+    "diffuse_corner": ("diffuse_corner", 2, "a Lambertian floor, wall and sphere, a point light, one bounce"),
+    "minnaert_torus": ("minnaert_torus", None, "Minnaert torus and ground, an isotropic Ward sphere, point + sun"),
+    "rect_ground": ("rect_ground", 2, "a GGX teapot over a Lambertian ground under a rect light, shadows on"),
+}
+
+
+def _file_probe(name: str, subdivisions: int | None) -> dict:
+    """The scene file ``name`` as a probe: coarsened to ``subdivisions`` unless None."""
+    spec = _file(name)
+    return spec if subdivisions is None else _coarsen(spec, subdivisions)
+
+
+for _name, (_source, _level, _) in FILE_PROBES.items():
+    PROBES[_name] = functools.partial(_file_probe, _source, _level)
+
+
 @probe("blinn_phong_teapot")
 def _():
     """Blinn-Phong teapot over a Blinn-Phong plane, a point and a directional light, unshadowed."""
@@ -108,48 +138,6 @@ def _():
     return dict(PROBES["blinn_phong_teapot"](), lights=[])
 
 
-@probe("shadow_point")
-def _():
-    """configs/scenes/shadow_probe_point: casters over a ground plane, one point light, shadows on."""
-    return _coarsen(_file("shadow_probe_point"), 2)
-
-
-@probe("shadow_sun")
-def _():
-    """configs/scenes/shadow_probe_sun: the same under a directional light."""
-    return _coarsen(_file("shadow_probe_sun"), 2)
-
-
-@probe("cook_torrance_spheres")
-def _():
-    """configs/scenes/tables_ct_spheres: homogeneous Cook-Torrance spheres and ground, point + sun."""
-    return _coarsen(_file("tables_ct_spheres"), 3)
-
-
-@probe("banks_torus")
-def _():
-    """configs/scenes/tables_banks_torus: a Banks torus (fibres along the UV tangent), Banks ground."""
-    return _coarsen(_file("tables_banks_torus"), 3)
-
-
-@probe("shift_variant_textured")
-def _():
-    """configs/scenes/tables_sv_textured: textured Ashikhmin-Shirley, normal-mapped Ward, Lafortune."""
-    return _coarsen(_file("tables_sv_textured"), 3)
-
-
-@probe("sbrdf_sphere")
-def _():
-    """configs/scenes/sbrdf_sphere: one Ward sphere with checker k_d and alpha_x, point + sun."""
-    return _coarsen(_file("sbrdf_sphere"), 3)
-
-
-@probe("ward_torus")
-def _():
-    """configs/scenes/factor_anisotropic: an anisotropic Ward torus under a point light."""
-    return _coarsen(_file("factor_anisotropic"), 3)
-
-
 @probe("mirror_sphere_point")
 def _():
     """A mirror sphere under a point light: a delta BRDF nothing local can tabulate or evaluate."""
@@ -177,35 +165,11 @@ def _():
     return _coarsen(_file("envphong_lafortune_aniso", lights=[copy.deepcopy(POINT)]), 3)
 
 
-@probe("bump_plane")
-def _():
-    """configs/scenes/bump_plane: a Blinn-Phong plane with a height map (an EXR), point + low sun."""
-    return _file("bump_plane")
-
-
-@probe("heightfield_grazing")
-def _():
-    """configs/scenes/heightfield_grazing: a displaced height field under a grazing sun, shadows on."""
-    return _coarsen(_file("heightfield_grazing"), 3)
-
-
-@probe("heightfield_bounce")
-def _():
-    """configs/scenes/heightfield_bounce: a deep Lambertian height field, shadows and one bounce."""
-    return _coarsen(_file("heightfield_bounce"), 3)
-
-
 @probe("heightfield_sky")
 def _():
     """The Lambertian height field of heightfield_bounce under an environment (horizon maps need a
     point or directional light)."""
     return dict(PROBES["heightfield_bounce"](), lights=[{"type": "environment", "map": copy.deepcopy(SKY)}])
-
-
-@probe("diffuse_corner")
-def _():
-    """configs/scenes/diffuse_corner: a Lambertian floor, wall and sphere, a point light, one bounce."""
-    return _coarsen(_file("diffuse_corner"), 2)
 
 
 @probe("textured_diffuse_corner")
@@ -220,12 +184,6 @@ def _():
 def _():
     """The diffuse corner without interreflections (bounces: 0)."""
     return dict(PROBES["diffuse_corner"](), bounces=0)
-
-
-@probe("minnaert_torus")
-def _():
-    """configs/scenes/minnaert_torus: Minnaert torus and ground, an isotropic Ward sphere, point + sun."""
-    return _file("minnaert_torus")
 
 
 @probe("lambert_sphere_studio")
@@ -420,12 +378,6 @@ def _():
 def _():
     """A GGX sphere under one rect light, unshadowed (what ltc_area is exact for up to its fit)."""
     return _sphere(copy.deepcopy(GGX), [copy.deepcopy(RECT)])
-
-
-@probe("rect_ground")
-def _():
-    """configs/scenes/rect_ground: a GGX teapot over a Lambertian ground under a rect light, shadows on."""
-    return _coarsen(_file("rect_ground"), 2)
 
 
 # --------------------------------------------------------------------------- changed parts

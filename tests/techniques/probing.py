@@ -2,15 +2,21 @@
 
 - :data:`SCENES`, :func:`scene_spec`: the scene files under ``configs/scenes``;
 - :func:`rendered`: a scene rasterised and its reference rendered once per test session;
+  :func:`rendered_fixture`: the same as a module's ``probe`` fixture;
 - :func:`shade`: one technique through its protocol (``supports``, ``prepare``, ``shade``);
+  :func:`reference_error`: and its relMSE against the reference;
 - :func:`exact_direct`: the exact BRDF under the scene's delta lights, unshadowed (the oracle of the
-  local-illumination techniques);
+  local-illumination techniques); :func:`assert_point_lights_added_exactly`: an environment
+  technique adds it for the scene's point lights;
 - :func:`ref_noise`: the reference's own noise in relMSE units; :func:`relmse_minus_noise`;
 - :data:`SHARP_SKY`, :data:`GLOSSY_TEAPOT_SKY`: the view-dependent environment techniques' probe (a
   glossy Cook-Torrance teapot under a sky with a small bright sun);
 - :func:`assert_precisions_agree`: float32 against float64 G-buffers at stress inputs;
 - :func:`teapot_on_plane`, :func:`grazing_stress_scenes`: the local-illumination probe (a Blinn-Phong
-  teapot on a plane under a point and a directional light) and its stress variants.
+  teapot on a plane under a point and a directional light) and its stress variants;
+  :func:`height_field_stress_scenes`: the horizon family's;
+- :func:`relit`: a scene under other lights, rasterised, with its two references (a technique's state
+  computed at the first lights, checked at a moved one).
 """
 
 from __future__ import annotations
@@ -22,8 +28,8 @@ from pathlib import Path
 
 import torch
 
-__all__ = ["GLOSSY_TEAPOT_SKY", "ROOT", "SCENES", "SHARP_SKY", "assert_precisions_agree", "exact_direct",
-           "assert_float_exact", "assert_tables_stay_finite", "grazing_lights", "grazing_stress_scenes", "ref_noise", "relmse_minus_noise", "rendered", "rendered_pair", "scene_spec", "shade", "shadow_stress_scenes", "sphere_on_plane",
+__all__ = ["GLOSSY_TEAPOT_SKY", "ROOT", "SCENES", "SHARP_SKY", "assert_point_lights_added_exactly", "assert_precisions_agree", "exact_direct",
+           "assert_float_exact", "assert_tables_stay_finite", "grazing_bump_plane", "grazing_bump_shadows", "grazing_lights", "grazing_stress_scenes", "height_field_stress_scenes", "ref_noise", "reference_error", "relit", "relmse_minus_noise", "rendered", "rendered_fixture", "rendered_pair", "scene_spec", "shade", "shadow_stress_scenes", "sphere_on_plane",
            "teapot_on_plane"]
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -114,6 +120,35 @@ def grazing_stress_scenes(spec: dict):
         yield sl.load_scene(s)
 
 
+def height_field_stress_scenes(name: str):
+    """Scenes of the height-field probe ``configs/scenes/<name>.yaml`` at stress inputs: its first
+    material's exponent 1, 1e4 and 300 with intensities 1e-6, 1e6 and 1, directional lights along +x
+    (grazing the base plane) and +y (below it), a point light 0.05 above the base, two cameras, one
+    grazing and one looking straight down."""
+    import shadelab as sl
+
+    for exponent, intensity in ((1.0, 1e-6), (1e4, 1e6), (300.0, 1.0)):
+        spec = scene_spec(name)
+        spec["objects"][0]["material"]["exponent"] = exponent
+        spec["lights"] = [{"type": "directional", "direction": [1, 0, 0], "irradiance": [intensity] * 3},
+                          {"type": "directional", "direction": [0, 1, 0], "irradiance": [intensity] * 3},
+                          {"type": "point", "position": [0, 0.05, 3], "intensity": [intensity] * 3}]
+        spec["cameras"] = [{"position": [0, 0.12, 3]}, {"position": [0.1, 3, 0.0]}]
+        yield sl.load_scene(spec)
+
+
+def relit(scene, lights: list[dict], width: int, height: int, without: dict, spp: int = 8):
+    """``(scene under lights, its gbuffer, reference at spp, reference with the settings in without)``
+    at ``width`` x ``height`` (the second reference at ``spp=8``, exact for delta lights alone): the
+    moved-light check of a state that does not read the lights."""
+    import shadelab as sl
+    from shadelab.reference.renderer import render_reference
+
+    moved = scene.with_spec(lights=lights)
+    gb = sl.rasterize(moved, width, height)
+    return moved, gb, render_reference(moved, gb, spp=spp), render_reference(moved.with_spec(**without), gb, spp=8)
+
+
 def scene_spec(name: str, **changes) -> dict:
     """The scene file ``configs/scenes/<name>.yaml`` as a dict, top-level keys replaced by ``changes``."""
     from shadelab.scene import read_yaml
@@ -188,6 +223,27 @@ def rendered(source: str | Path, width: int, height: int, spp: int = 8, replicas
     return scene, gb, render_reference(scene, gb, spp=spp, **kwargs)
 
 
+def rendered_fixture(source: str | Path, width: int, height: int, **kwargs):
+    """A module-scoped pytest fixture ``probe`` giving :func:`rendered`'s ``(scene, gbuffer, reference)``
+    (``kwargs``: its ``spp``, ``replicas`` and settings): ``probe = rendered_fixture(PROBE, W, H, spp=64)``."""
+    import pytest
+
+    @pytest.fixture(scope="module", name="probe")
+    def probe():
+        return rendered(source, width, height, **kwargs)
+    return probe
+
+
+def _grazing_bump_scene():
+    """The height-mapped plane (bump_plane) under a 2.8-degree sun (the map's bumps are 0.04 high on a
+    side of 2: a lower light casts no shadows)."""
+    import shadelab as sl
+
+    spec = scene_spec("bump_plane")
+    spec["lights"] = [{"type": "directional", "direction": [-1.0, -0.05, 0.3], "irradiance": [2, 2, 2]}]
+    return sl.load_scene(spec, base_dir=SCENES)
+
+
 @functools.lru_cache(maxsize=None)
 def grazing_bump_plane(width: int, height: int):
     """The height-mapped plane (bump_plane) under a 2.8-degree sun, the horizon family's bump-map probe:
@@ -196,11 +252,29 @@ def grazing_bump_plane(width: int, height: int):
     import shadelab as sl
     from shadelab.reference.renderer import render_reference
 
-    spec = scene_spec("bump_plane")
-    spec["lights"] = [{"type": "directional", "direction": [-1.0, -0.05, 0.3], "irradiance": [2, 2, 2]}]
-    scene = sl.load_scene(spec, base_dir=SCENES)
+    scene = _grazing_bump_scene()
     gb = sl.rasterize(scene, width, height)
     return scene, gb, render_reference(scene, gb, spp=8), render_reference(scene.with_spec(shadows=False), gb, spp=8)
+
+
+def grazing_bump_shadows(width: int, height: int):
+    """The bump-map shadow oracle on :func:`grazing_bump_plane`'s scene: ``(scene, gbuffer, wi, shadow)``
+    with ``wi`` ``[N, 3]`` the unit direction to the sun (world, float64) at each foreground pixel and
+    ``shadow`` ``[N]`` (bool) the brute-force march of the height map (:func:`height_map_shadow`,
+    half-texel steps) from each pixel's uv towards it, in the height field's (u, v, h) frame."""
+    import shadelab as sl
+    from techniques._horizon import height_fields
+
+    scene = _grazing_bump_scene()
+    gb = sl.rasterize(scene, width, height)
+    px = gb.pixels()
+    hf = height_fields(scene)[0]
+    wi = -torch.tensor(scene.lights[0]["direction"], dtype=torch.float64)
+    wi = (wi / wi.norm()).expand(px.count, 3)
+    d_local = torch.linalg.solve(hf.L, wi.T).T
+    d_uvh = torch.stack([d_local[:, 0] / hf.size, -d_local[:, 2] / hf.size, d_local[:, 1]], -1)
+    tex, amplitude = scene.objects[0].material.height_map
+    return scene, gb, wi, height_map_shadow(tex, amplitude, px.uv.to(torch.float64), d_uvh)
 
 
 def rendered_pair(source: str | Path, width: int, height: int, without: dict, spp: int = 8,
@@ -220,6 +294,36 @@ def shade(key: str, scene, gb, **params) -> torch.Tensor:
     reason = tech.supports(scene)
     assert reason is None, f"{key} refuses the scene: {reason}"
     return tech.shade(gb, scene, tech.prepare(scene))
+
+
+def reference_error(key: str, scene, width: int, height: int, spp: int = 8, **params) -> float:
+    """relMSE (the reference's noise subtracted, :func:`relmse_minus_noise`) of technique ``key`` with
+    ``params`` on ``scene`` at ``width`` x ``height`` against the reference at ``spp``, after checking that
+    the image is ``[B, H, W, 3]`` float32 and 0 on the background."""
+    import shadelab as sl
+    from shadelab.reference.renderer import render_reference
+
+    gb = sl.rasterize(scene, width, height)
+    img = shade(key, scene, gb, **params)
+    assert img.shape == (*gb.mask.shape, 3) and img.dtype == torch.float32
+    assert (img[~gb.mask] == 0).all()
+    return relmse_minus_noise(img, render_reference(scene, gb, spp=spp), gb.mask)
+
+
+def assert_point_lights_added_exactly(key: str, **params) -> None:
+    """An environment technique's delta lights: on the probe ``lambert_sphere_studio_point`` it shades
+    the studio alone (``lambert_sphere_studio``) plus :func:`exact_direct` (shadelab.brdf's lambert,
+    unshadowed), ``[B, H, W, 3]`` at the probes' size, to float32 rounding."""
+    import shadelab as sl
+    from techniques.registry import technique
+    from tests.techniques.conftest import PROBE_SIZE
+
+    with_point, alone = probe_scene("lambert_sphere_studio_point"), probe_scene("lambert_sphere_studio")
+    gb = sl.rasterize(with_point, *PROBE_SIZE)
+    tech = technique(key, **params)
+    both = tech.shade(gb, with_point, tech.prepare(with_point))
+    env = tech.shade(gb, alone, tech.prepare(alone))
+    torch.testing.assert_close(both, env + exact_direct(gb, with_point))
 
 
 def exact_direct(gb, scene) -> torch.Tensor:

@@ -1,5 +1,7 @@
 """heidrich_seidel_banks: the (l.t, v.t) table converges to the exact Banks model on an anisotropic torus."""
 
+import functools
+
 import pytest
 import torch
 
@@ -11,15 +13,8 @@ from tests.techniques.probing import SCENES, exact_direct as exact
 
 PROBE = SCENES / "tables_banks_torus.yaml"
 W, H = 64, 48
-
-
-def shade(scene, gb, **params):
-    return probing.shade("heidrich_seidel_banks", scene, gb, **params)
-
-
-@pytest.fixture(scope="module")
-def probe():
-    return probing.rendered(PROBE, W, H, spp=64, replicas=8)
+shade = functools.partial(probing.shade, "heidrich_seidel_banks")       # shade(scene, gb, **params) -> [B, H, W, 3]
+probe = probing.rendered_fixture(PROBE, W, H, spp=64, replicas=8)
 
 
 def test_error_bound_against_the_reference_on_an_anisotropic_torus(probe):

@@ -1,5 +1,7 @@
 """heidrich_seidel_ct: two 2D tables converge to the exact Cook-Torrance; precision and D axis matter."""
 
+import functools
+
 import pytest
 import torch
 
@@ -12,15 +14,8 @@ from tests.techniques.probing import SCENES, exact_direct as exact
 
 PROBE = SCENES / "tables_ct_spheres.yaml"
 W, H = 64, 48
-
-
-def shade(scene, gb, **params):
-    return probing.shade("heidrich_seidel_ct", scene, gb, **params)
-
-
-@pytest.fixture(scope="module")
-def probe():
-    return probing.rendered(PROBE, W, H, spp=64, replicas=8)
+shade = functools.partial(probing.shade, "heidrich_seidel_ct")       # shade(scene, gb, **params) -> [B, H, W, 3]
+probe = probing.rendered_fixture(PROBE, W, H, spp=64, replicas=8)
 
 
 def spec_with(**material):

@@ -11,9 +11,7 @@ import math
 import pytest
 import torch
 
-import shadelab as sl
 from shadelab.geometry.rays import RayScene
-from shadelab.reference.renderer import render_reference
 from techniques._horizon import height_fields, light_local, march_horizons, texel_surface, texel_uv
 from techniques.horizon_ellipse import conic, fit_ellipses
 from techniques.registry import technique
@@ -118,11 +116,8 @@ def test_error_bound_at_a_moved_light():
     key and the state do not change with the light: the protocol suite.)"""
     scene = _probe()[0]
     tech, state = _state(resolution=64)
-    moved = scene.with_spec(lights=[{"type": "directional", "direction": [0.7, -0.35, -0.6],
-                                     "irradiance": [3.0, 3.0, 3.0]}])
-    gb = sl.rasterize(moved, W, H)
-    ref = render_reference(moved, gb, spp=8)
-    uns = render_reference(moved.with_spec(shadows=False), gb, spp=8)
+    moved, gb, ref, uns = probing.relit(scene, [{"type": "directional", "direction": [0.7, -0.35, -0.6],
+                                                 "irradiance": [3.0, 3.0, 3.0]}], W, H, {"shadows": False})
     err = relmse(tech.shade(gb, moved, state), ref, gb.mask)
     assert err < 0.40 and err < 0.75 * relmse(uns.radiance, ref, gb.mask)
 
@@ -131,22 +126,11 @@ def test_bump_map_shadows_against_a_ray_march_oracle():
     """Capability bump_mapping: on the flat height-mapped plane the ellipse's visibility at each pixel's uv is compared with a brute-force march of the map (half-
     texel steps) under a 2.8-degree light (14 % of the pixels in shadow): the ellipse agrees on a
     measured 96.6 % of them (AGREE_BUMP); bound 2 points below."""
-    spec = probing.scene_spec("bump_plane")
-    spec["lights"] = [{"type": "directional", "direction": [-1.0, -0.05, 0.3], "irradiance": [2, 2, 2]}]
-    scene = sl.load_scene(spec, base_dir=probing.SCENES)
+    scene, gb, wi, shadow = probing.grazing_bump_shadows(W, H)
     tech = technique("horizon_ellipse", resolution=64)
     assert tech.supports(scene) is None
     state = tech.precompute(scene)
-    gb = sl.rasterize(scene, W, H)
-    px = gb.pixels()
-    hf = height_fields(scene)[0]
-    wi = -torch.tensor(spec["lights"][0]["direction"], dtype=torch.float64)
-    wi = (wi / wi.norm()).expand(px.count, 3)
     vis = tech.visibility_fn(gb, scene, state)(0, wi.float(), None) > 0.5
-    d_local = torch.linalg.solve(hf.L, wi.T).T
-    d_uvh = torch.stack([d_local[:, 0] / hf.size, -d_local[:, 2] / hf.size, d_local[:, 1]], -1)
-    tex, amplitude = scene.objects[0].material.height_map
-    shadow = probing.height_map_shadow(tex, amplitude, px.uv.to(torch.float64), d_uvh)
     assert shadow.float().mean() > 0.05
     assert float((vis == ~shadow).float().mean()) >= AGREE_BUMP - 0.02
 
@@ -157,14 +141,7 @@ AGREE_BUMP = 0.966          # measured (horizon_map K = 32 agrees on 99.2 % of t
 def test_stress_inputs_stay_finite_and_float64_agrees():
     """Grazing and below-horizon lights, grazing view, exponents 1 to 1e4, intensities 1e-6 to 1e6."""
     tech = technique("horizon_ellipse", resolution=8)
-    for exponent, intensity in ((1.0, 1e-6), (1e4, 1e6), (300.0, 1.0)):
-        spec = probing.scene_spec(PROBE)
-        spec["objects"][0]["material"]["exponent"] = exponent
-        spec["lights"] = [{"type": "directional", "direction": [1, 0, 0], "irradiance": [intensity] * 3},
-                          {"type": "directional", "direction": [0, 1, 0], "irradiance": [intensity] * 3},
-                          {"type": "point", "position": [0, 0.05, 3], "intensity": [intensity] * 3}]
-        spec["cameras"] = [{"position": [0, 0.12, 3]}, {"position": [0.1, 3, 0.0]}]
-        scene = sl.load_scene(spec)
+    for scene in probing.height_field_stress_scenes(PROBE):
         probing.assert_precisions_agree(tech, scene, (32, 24), rtol=0.0, atol_of_max=1e-4)
 
 

@@ -95,11 +95,8 @@ def test_error_bound_at_a_moved_light():
     change with the light: the protocol suite.)"""
     scene, _, _, _ = _probe()
     tech, state = _state("probe", azimuths=32)
-    moved = scene.with_spec(lights=[{"type": "directional", "direction": [0.7, -0.35, -0.6],
-                                     "irradiance": [3.0, 3.0, 3.0]}])
-    gb = sl.rasterize(moved, W, H)
-    ref = render_reference(moved, gb, spp=8)
-    uns = render_reference(moved.with_spec(shadows=False), gb, spp=8)
+    moved, gb, ref, uns = probing.relit(scene, [{"type": "directional", "direction": [0.7, -0.35, -0.6],
+                                                 "irradiance": [3.0, 3.0, 3.0]}], W, H, {"shadows": False})
     err = relmse(tech.shade(gb, moved, state), ref, gb.mask)
     assert err < 0.09 and err < 0.3 * relmse(uns.radiance, ref, gb.mask)
 
@@ -109,23 +106,13 @@ def test_bump_map_shadows_match_a_ray_march_oracle(key):
     """Capability bump_mapping: the technique's visibility on a flat plane with a height map, checked
     pixel by pixel against a brute-force march of the map itself (half-texel steps) at every pixel's uv under a 2.8-degree light (the map's bumps are 0.04 high on a side of
     2: lower light casts no shadows), 14 % shadowed; measured agreement 99.2 %; bound 98 %."""
-    spec = probing.scene_spec("bump_plane")
-    spec["lights"] = [{"type": "directional", "direction": [-1.0, -0.05, 0.3], "irradiance": [2, 2, 2]}]
-    scene = sl.load_scene(spec, base_dir=probing.SCENES)
+    scene, gb, wi, shadow = probing.grazing_bump_shadows(W, H)
     tech = technique(key, azimuths=32, resolution=64)
     assert tech.supports(scene) is None
     state = tech.precompute(scene)
-    gb = sl.rasterize(scene, W, H)
-    px = gb.pixels()
     hf = height_fields(scene)[0]
-    wi = -torch.tensor(spec["lights"][0]["direction"], dtype=torch.float64)
-    wi = (wi / wi.norm()).expand(px.count, 3)
     az, s = light_local(hf, wi)
-    vis = horizon_visibility(state[f"horizon_{hf.obj}"], px.uv.to(torch.float64), az, s) > 0.5
-    d_local = torch.linalg.solve(hf.L, wi.T).T
-    d_uvh = torch.stack([d_local[:, 0] / hf.size, -d_local[:, 2] / hf.size, d_local[:, 1]], -1)
-    tex, amplitude = scene.objects[0].material.height_map
-    shadow = probing.height_map_shadow(tex, amplitude, px.uv.to(torch.float64), d_uvh)
+    vis = horizon_visibility(state[f"horizon_{hf.obj}"], gb.pixels().uv.to(torch.float64), az, s) > 0.5
     assert shadow.float().mean() > 0.05                          # the light is low enough to cast shadows
     assert float((vis == ~shadow).float().mean()) >= 0.98
     img = tech.shade(gb, scene, state)
@@ -136,14 +123,7 @@ def test_stress_inputs_stay_finite_and_float64_agrees():
     """Grazing and below-horizon lights, grazing view, exponents 1 to 1e4, intensities 1e-6 to 1e6,
     Cook-Torrance roughness 1e-3 and 1 under a light 0.006 degrees above the base plane."""
     tech = technique("horizon_map", azimuths=8, resolution=16)
-    for exponent, intensity in ((1.0, 1e-6), (1e4, 1e6), (300.0, 1.0)):
-        spec = probing.scene_spec(PROBE)
-        spec["objects"][0]["material"]["exponent"] = exponent
-        spec["lights"] = [{"type": "directional", "direction": [1, 0, 0], "irradiance": [intensity] * 3},
-                          {"type": "directional", "direction": [0, 1, 0], "irradiance": [intensity] * 3},
-                          {"type": "point", "position": [0, 0.05, 3], "intensity": [intensity] * 3}]
-        spec["cameras"] = [{"position": [0, 0.12, 3]}, {"position": [0.1, 3, 0.0]}]
-        scene = sl.load_scene(spec)
+    for scene in probing.height_field_stress_scenes(PROBE):
         probing.assert_precisions_agree(tech, scene, (32, 24), rtol=0.0, atol_of_max=1e-4)
     for roughness in (1e-3, 1.0):                     # the exact BRDF is the scene's, whatever its model
         spec = probing.scene_spec(PROBE)

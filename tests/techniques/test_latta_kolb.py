@@ -35,6 +35,17 @@ def probe():
     return scene, gb, sl.render_reference(scene, gb, spp=256, seed=0)
 
 
+def _along_resolution(scene, gb, ref, fit: str, **params) -> tuple[list[float], list[float]]:
+    """relMSE - noise of the image and the fit's error (``state[fit]``, first channel) at R = 4, 8, 16."""
+    errs, fits = [], []
+    for r in (4, 8, 16):
+        tech = technique("latta_kolb", resolution=r, **params)
+        state = tech.precompute(scene)
+        errs.append(relmse_minus_noise(tech.shade(gb, scene, state), ref, gb.mask))
+        fits.append(float(state[fit][0]))
+    return errs, fits
+
+
 def test_lambert_is_exact_up_to_resolution():
     """Analytic case: for Lambert L(v, n) = k_d/pi E(n) is one factor P(n) (Q = S = 1 is in the model),
     so the factorisation converges to the input and the image to the reference as the cube maps
@@ -44,12 +55,7 @@ def test_lambert_is_exact_up_to_resolution():
     gb = sl.rasterize(scene, 32, 24)
     ref = sl.render_reference(scene, gb, spp=128, seed=0)
     noise = probing.ref_noise(ref, gb.mask)
-    errs, fits = [], []
-    for r in (4, 8, 16):
-        tech = technique("latta_kolb", resolution=r, **FAST)
-        state = tech.precompute(scene)
-        errs.append(relmse_minus_noise(tech.shade(gb, scene, state), ref, gb.mask))
-        fits.append(float(state["fit_rel_rms"][0]))
+    errs, fits = _along_resolution(scene, gb, ref, "fit_rel_rms", **FAST)
     assert errs[0] > errs[1] + noise and errs[1] > errs[2] - noise, errs
     assert errs[2] < 1e-3 and fits[2] < 0.015 and fits[0] > fits[1] > fits[2], (errs, fits)
 
@@ -94,12 +100,7 @@ def test_resolution_shape_and_factorisation_error(probe):
     fit relMSE 0.17, 0.12, 0.10 (rel. RMS ~20 %): better from 4 to 8, then flat within 15 %; the
     fit error to the input samples falls with R."""
     scene, gb, ref = probe
-    errs, fits = [], []
-    for r in (4, 8, 16):
-        tech = technique("latta_kolb", resolution=r, **THREE)
-        state = tech.precompute(scene)
-        errs.append(relmse_minus_noise(tech.shade(gb, scene, state), ref, gb.mask))
-        fits.append(float(state["fit_relmse"][0]))
+    errs, fits = _along_resolution(scene, gb, ref, "fit_relmse", **THREE)
     assert errs[1] < errs[0] and errs[2] < 1.15 * errs[1], errs
     assert fits[0] > fits[1] > fits[2], fits
 

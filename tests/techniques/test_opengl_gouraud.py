@@ -7,7 +7,6 @@ import pytest
 import torch
 
 import shadelab as sl
-from shadelab.reference.renderer import render_reference
 from metrics import relmse
 from techniques._vertex import interpolate_per_camera, vertex_direct
 from techniques.registry import technique
@@ -70,14 +69,8 @@ def test_error_against_the_reference_is_bounded():
     deterministic (delta lights only), so its noise is 0 and the error is interpolation alone.
     Measured relMSE 0.0027 at 64x48; the bound 0.005 leaves a 1.8x margin for platform rounding
     of which triangle a pixel gets at edges."""
-    scene = sl.load_scene(SCENE)
-    gb = sl.rasterize(scene, 64, 48)
-    img = probing.shade("opengl_gouraud", scene, gb)
-    ref = render_reference(scene, gb, spp=8)
-    assert img.shape == (2, 48, 64, 3) and img.dtype == torch.float32
-    err = relmse(img, ref.radiance, gb.mask, ref.variance)
+    err = probing.reference_error("opengl_gouraud", sl.load_scene(SCENE), 64, 48)
     assert 1e-4 < err < 0.005, err           # not exact (it interpolates a highlight), but bounded
-    assert (img[~gb.mask] == 0).all()
 
 
 def test_local_viewer_per_camera():

@@ -62,6 +62,32 @@ def test_react_reads_are_scene_parts_the_precompute_does_not_read(tmp_path, clea
         R.load_plugin(str(_write(tmp_path / "reacts_badly.py", "reacts_badly", extra=extra)))
 
 
+@pytest.mark.parametrize("extra, reads, react_reads", [
+    ("", frozenset(), frozenset()),                                           # no react: nothing to react to
+    ("def react(self, scene, state): return state", frozenset(), frozenset({"lights"})),
+    ('reads = frozenset({"materials"})\n    def react(self, scene, state): return state',
+     frozenset({"materials"}), frozenset({"lights"})),
+    ('react_reads = frozenset({"materials"})\n    def react(self, scene, state): return state',
+     frozenset(), frozenset({"materials"})),                                  # declared: kept as it is
+])
+def test_a_class_that_defines_react_reacts_to_the_lights_unless_it_says(tmp_path, clean_registry, extra, reads,
+                                                                          react_reads):
+    """``react_reads`` defaults to R.REACTS_TO (the lights) for a class that defines ``react``, so the
+    runner, which runs a reaction only where ``react_reads`` is non-empty, never skips one."""
+    R.load_plugin(str(_write(tmp_path / "reacts_default.py", "reacts_default", extra=extra)))
+    cls = R.get_class("reacts_default")
+    assert (cls.reads, cls.react_reads) == (reads, react_reads)
+    assert R.list_techniques()["reacts_default"]["react_reads"] == sorted(react_reads)
+
+
+def test_the_shared_channel_tuples_are_g_buffer_channels_in_the_frames_order():
+    """SHADING_CHANNELS is the position and FRAME_CHANNELS, what common.pixel_frame and shade_delta read."""
+    assert R.FRAME_CHANNELS == ("geometric_normal", "shading_normal", "tangent", "view")
+    assert R.SHADING_CHANNELS == ("position", *R.FRAME_CHANNELS)
+    from shadelab.raster.gbuffer import CHANNELS
+    assert set(R.SHADING_CHANNELS) <= set(CHANNELS)
+
+
 def test_a_plugin_file_registers_once_and_is_found_by_key(tmp_path, clean_registry):
     path = _write(tmp_path / "plug_once.py", "plug_once")
     assert R.load_plugin("plug_once.py", base_dir=tmp_path) == ["plug_once"]

@@ -16,8 +16,9 @@ from shadelab.lighting.sh import sphere_quadrature
 from shadelab.reference.renderer import render_reference
 from techniques import _envspec as P
 from techniques import sg_lighting as T
-from techniques.common import direct_delta, environment_of, pixel_frame
+from techniques.common import environment_of, pixel_frame
 from techniques.registry import technique
+from tests.techniques import probing
 from tests.techniques.probing import pixel_normals, probe_scene
 from tests.techniques.conftest import PROBE_SIZE, SKY, STUDIO
 
@@ -180,12 +181,7 @@ def test_a_rotated_environment_rotates_the_irradiance(exact):
 
 def test_point_lights_are_added_exactly():
     """The studio plus a point light = the studio alone + direct_delta (shadelab.brdf's lambert)."""
-    with_point, alone = probe_scene("lambert_sphere_studio_point"), probe_scene("lambert_sphere_studio")
-    gb = sl.rasterize(with_point, *PROBE_SIZE)
-    tech = technique("sg_lighting")
-    both = tech.shade(gb, with_point, tech.prepare(with_point))
-    env = tech.shade(gb, alone, tech.prepare(alone))
-    torch.testing.assert_close(both, env + gb.pixels().scatter(direct_delta(gb, with_point)))
+    probing.assert_point_lights_added_exactly("sg_lighting")
 
 
 def test_refuses_what_it_does_not_serve():

@@ -16,9 +16,10 @@ from shadelab.lighting.sh import irradiance_from_sh
 from shadelab.reference.renderer import render_reference
 from techniques import _envspec as P
 from techniques import sh_irradiance as T
-from techniques.common import direct_delta, environment_of
+from techniques.common import environment_of
 from techniques.registry import technique
 from tests.conftest import sidak_z
+from tests.techniques import probing
 from tests.techniques.probing import pixel_normals, probe_scene
 from tests.techniques.conftest import PROBE_SIZE, PROBES, SKY, STUDIO
 
@@ -231,12 +232,7 @@ def test_a_new_environment_reruns_the_reaction_alone(change):
 
 def test_point_lights_are_added_exactly():
     """The studio plus a point light = the studio alone + direct_delta (shadelab.brdf's lambert)."""
-    with_point, alone = probe_scene("lambert_sphere_studio_point"), probe_scene("lambert_sphere_studio")
-    gb = sl.rasterize(with_point, *PROBE_SIZE)
-    tech = technique("sh_irradiance")
-    both = tech.shade(gb, with_point, tech.prepare(with_point))
-    env = tech.shade(gb, alone, tech.prepare(alone))
-    torch.testing.assert_close(both, env + gb.pixels().scatter(direct_delta(gb, with_point)))
+    probing.assert_point_lights_added_exactly("sh_irradiance")
 
 
 @pytest.mark.parametrize("params", [{"bands": 3}, {"bands": 5}, {"bands": 3, "window": "sloan"}])

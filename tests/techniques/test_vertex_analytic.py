@@ -8,7 +8,6 @@ import pytest
 import torch
 
 import shadelab as sl
-from shadelab.reference.renderer import render_reference
 from metrics import relmse
 from techniques.common import direct_delta
 from techniques.registry import technique
@@ -68,14 +67,8 @@ def test_converges_to_the_per_pixel_model_with_tessellation():
 def test_error_against_the_reference_is_bounded():
     """The probe scene (subdivisions 2), unshadowed delta lights: the reference is deterministic, so
     the error is interpolation alone. Measured relMSE 1.0e-3 at 64x48; bound 2e-3 (2x margin)."""
-    scene = sl.load_scene(PROBE)
-    gb = sl.rasterize(scene, 64, 48)
-    img = probing.shade("vertex_analytic", scene, gb)
-    ref = render_reference(scene, gb, spp=8)
-    assert img.shape == (2, 48, 64, 3) and img.dtype == torch.float32
-    err = relmse(img, ref.radiance, gb.mask, ref.variance)
+    err = probing.reference_error("vertex_analytic", sl.load_scene(PROBE), 64, 48)
     assert 1e-5 < err < 2e-3, err
-    assert (img[~gb.mask] == 0).all()
 
 
 @pytest.mark.parametrize("material", [

@@ -121,19 +121,15 @@ FRAME_A = 2.0
 D = 2.0
 #: model -> (A, B, C): |f32 - f64| / f64 <= expm1((A kappa + B + D |ln f64|) U) + C U max / f64
 #: (see the module docstring).
+#: The (A, B, C) that most models share; lambert, cook_torrance, ashikhmin_shirley and mirror have their own.
+_TYPICAL = (2.0, 64.0, 4.0)
 TOLERANCE: dict[str, tuple[float, float, float]] = {
     "lambert": (2.0, 16.0, 4.0),
-    "phong": (2.0, 64.0, 4.0),
-    "phong_fresnel": (2.0, 64.0, 4.0),
-    "modified_phong": (2.0, 64.0, 4.0),
-    "blinn_phong": (2.0, 64.0, 4.0),
+    **dict.fromkeys(("phong", "phong_fresnel", "modified_phong", "blinn_phong"), _TYPICAL),
     "cook_torrance": (2.0, 256.0, 4.0),
-    "ggx": (2.0, 64.0, 4.0),
-    "ward": (2.0, 64.0, 4.0),
-    "lafortune": (2.0, 64.0, 4.0),
-    "banks": (2.0, 64.0, 4.0),
+    **dict.fromkeys(("ggx", "ward", "lafortune", "banks"), _TYPICAL),
     "ashikhmin_shirley": (2.0, 128.0, 4.0),
-    "minnaert": (2.0, 64.0, 4.0),
+    "minnaert": _TYPICAL,
     "mirror": (0.0, 4.0, 4.0),
 }
 
