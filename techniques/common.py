@@ -8,7 +8,10 @@ Point and directional lights are summed by one loop, :func:`light_loop` (over an
 vertices, texels) and :func:`shade_delta` (over the G-buffer's foreground); the mask of every light is
 :func:`shadelab.brdf.shading.light_contributes`, the rule the reference applies. A technique gives
 only its own f_r cos(theta_i) (a ``term``), and the shadow techniques their visibility;
-:func:`direct_delta` is the loop with the exact BRDF.
+:func:`direct_delta` is the loop with the exact BRDF; where every material is ``blinn_phong`` it runs
+the same sum fused (:mod:`techniques._fused`: structure-of-arrays columns, one pass per light, no
+tangent frame; torch.compile'd with ``SHADELAB_COMPILE=1``), checked against this loop and the BRDF
+module's ``eval`` in tests/techniques/test_common.py (issue 14, goal 2).
 """
 
 from __future__ import annotations
@@ -18,11 +21,13 @@ import torch
 from shadelab import brdf as brdf_module
 from shadelab.scene import canonical_json
 from shadelab.lighting.lights import DirectionalLight, EnvironmentLight, PointLight, incident, scene_lights
-from shadelab.brdf.shading import Frame, front_facing, light_contributes, shading_frame
+from shadelab.brdf.shading import Frame, contributes, dot, front_facing, shading_frame
+
+from . import _fused
 
 __all__ = ["diffuse_image", "pixel_frame", "object_groups", "eval_scene_brdf", "delta_lights", "light_loop", "shade_delta",
            "direct_delta",
-           "has_environment", "environment_of", "environment_sh", "environment_reason", "material_key", "distinct_materials",
+           "blinn_phong_columns", "has_environment", "environment_of", "environment_sh", "environment_reason", "material_key", "distinct_materials",
            "models_of", "model_reason", "delta_light_reason", "area_light_reason", "DELTA_LIGHT_TYPES"]
 
 
@@ -32,21 +37,62 @@ def pixel_frame(px) -> Frame:
 
 
 def object_groups(scene, px, dtype: torch.dtype) -> list[tuple[torch.Tensor, object, dict]]:
-    """(pixel selection ``[N]``, BRDF, parameters ``{name: [n_k, C]}``) per object in the foreground."""
+    """(pixel selection ``[N]``, BRDF, parameters ``{name: [n_k, C]}``) per object in the foreground.
+
+    The selection is a bool mask ``[N]``. The objects present are counted (``bincount`` of the pixels'
+    instance ids), not sorted out of them; a scene of one object selects every pixel without a
+    comparison."""
     out = []
-    for k, sel in px.objects():
+    for k, sel in _objects(scene, px):
         mat = scene.objects[k].material
         uv = px.material_uv()[sel].to(torch.float64) if mat.is_textured else None
-        out.append((sel, brdf_module.get(mat.model), mat.params_at(uv, int(sel.sum()), dtype)))
+        count = px.count if len(scene.objects) == 1 else int(sel.sum())
+        out.append((sel, brdf_module.get(mat.model), mat.params_at(uv, count, dtype)))
     return out
+
+
+def _objects(scene, px):
+    """``(instance id, bool mask [N])`` of each object present in the foreground, in scene order."""
+    if len(scene.objects) == 1:
+        if px.count:
+            yield 0, torch.ones(px.count, dtype=torch.bool)
+        return
+    counts = torch.bincount(px.instance, minlength=len(scene.objects))
+    for k in counts.nonzero().flatten().tolist():
+        yield int(k), px.instance == k
+
+
+def _covers(sel, n: int) -> bool:
+    """Whether a selection (a mask, an index tensor or a slice) is all of ``n`` points, in order."""
+    if isinstance(sel, slice):
+        return sel == slice(None)
+    if sel.dtype == torch.bool:
+        return bool(sel.all())
+    return sel.numel() == n and (n == 0 or (int(sel[0]) == 0 and int(sel[-1]) == n - 1))
+
+
+def _indexed(groups, n: int) -> list:
+    """``groups`` with their bool masks as index tensors (computed once, for a loop over lights), or
+    with the selection ``slice(None)`` where one group is every point."""
+    if len(groups) == 1 and _covers(groups[0][0], n):
+        return [(slice(None), groups[0][1], groups[0][2])]
+    return [(sel.nonzero().flatten() if isinstance(sel, torch.Tensor) and sel.dtype == torch.bool else sel,
+             model, params) for sel, model, params in groups]
 
 
 def eval_scene_brdf(groups, wi_l: torch.Tensor, wo_l: torch.Tensor) -> torch.Tensor:
     """f_r cos(theta_i) of each point's own material, local directions ``[N, 3]`` -> ``[N, 3]`` (``groups``:
-    (selection: a mask or a slice, BRDF, parameters) per object, as :func:`object_groups` gives)."""
+    (selection: a mask, an index tensor or a slice, BRDF, parameters) per object, as
+    :func:`object_groups` gives; one group of every point is evaluated without indexing)."""
+    if len(groups) == 1 and isinstance(groups[0][0], slice) and groups[0][0] == slice(None):
+        _, model, params = groups[0]
+        return model.eval(wi_l, wo_l, params)
     out = torch.zeros_like(wi_l)
     for sel, model, params in groups:
-        out[sel] = model.eval(wi_l[sel], wo_l[sel], params)
+        if isinstance(sel, torch.Tensor) and sel.dtype != torch.bool:
+            out.index_copy_(0, sel, model.eval(wi_l.index_select(0, sel), wo_l.index_select(0, sel), params))
+        else:
+            out[sel] = model.eval(wi_l[sel], wo_l[sel], params)
     return out
 
 
@@ -119,14 +165,20 @@ def light_loop(scene, position: torch.Tensor, frame: Frame, geometric_normal: to
     """
     dtype = dtype or frame.n.dtype
     wo_l = frame.to_local(wo.to(dtype))
+    front = front_facing(geometric_normal, wo)
     total = torch.zeros(position.shape[0], 3, dtype=dtype)
     for i, light in enumerate(delta_lights(scene) if lights is None else lights):
         wi, irradiance, dist = incident(light, position)
-        lit = light_contributes(frame, geometric_normal, wo, wi)
-        value = term(frame.to_local(wi.to(dtype)), wo_l, lit) * irradiance.to(dtype)
+        wi_l = frame.to_local(wi.to(dtype))
+        cos_n = wi_l[:, 2] if wi.dtype == dtype else dot(frame.n, wi)
+        lit = contributes(front, cos_n, dot(geometric_normal, wi))     # light_contributes, from its parts
+        value = term(wi_l, wo_l, lit) * irradiance.to(dtype)
         if visibility is not None:
             value = value * visibility(i, wi, dist)[:, None]
-        total += torch.where(lit[:, None], value, 0.0)
+        if value.dtype in (torch.float32, torch.float64) and value.is_contiguous():
+            total += _fused.keep(value, _fused.lit_bits(lit, value.dtype)[:, None])    # torch.where, exactly
+        else:
+            total += torch.where(lit[:, None], value, 0.0)
     return total
 
 
@@ -144,17 +196,79 @@ def shade_delta(gb, scene, term, visibility=None, frame: Frame | None = None,
     return light_loop(scene, px.position, frame, px.geometric_normal, px.view, term, visibility, dtype, lights)
 
 
-def direct_delta(gb, scene, visibility=None, lights: list | None = None) -> torch.Tensor:
+def direct_delta(gb, scene, visibility=None, lights: list | None = None, fused: bool = True) -> torch.Tensor:
     """Exact direct lighting from the point and directional lights ``[N, 3]`` (gb's dtype): the scene's
     own BRDFs in :func:`shade_delta`.
 
     ``visibility(light_index, wi [N, 3], dist [N]) -> [N]`` in [0, 1] multiplies each light (shadow
     techniques pass theirs); None means unshadowed. ``lights``: instead of the scene's own (see
-    :func:`light_loop`).
+    :func:`light_loop`). ``fused``: where every material is ``blinn_phong``, the same sum by
+    :func:`techniques._fused.blinn_phong_delta` (one pass per light over structure-of-arrays columns;
+    torch.compile'd with ``SHADELAB_COMPILE=1``); False: always the generic loop.
     """
-    groups = object_groups(scene, gb.pixels(), gb.dtype)
+    px = gb.pixels()
+    if fused and all(o.material.model == "blinn_phong" for o in scene.objects):
+        return _blinn_phong_direct(gb, scene, visibility, lights)
+    groups = _indexed(object_groups(scene, px, gb.dtype), px.count)
     return shade_delta(gb, scene, lambda wi_l, wo_l, lit: eval_scene_brdf(groups, wi_l, wo_l), visibility,
                        lights=lights)
+
+
+def blinn_phong_columns(scene, px, dtype: torch.dtype) -> tuple:
+    """The ``blinn_phong`` materials of the foreground as :func:`techniques._fused.kernel` takes them:
+    ``((k_d / pi (3), k_s (3), -N/2, c_N), index)``. Each entry a float where one value serves every
+    pixel; else, untextured, a table ``[K]`` over the scene's objects in ``dtype`` with ``index`` the
+    pixels' instance ids ``[N]``; with a textured object, ``[N]`` per pixel (textures sampled at the
+    pixels' uv) and ``index`` None."""
+    from shadelab.brdf.phong import blinn_phong_normalization
+
+    def row(P):                                          # [n, 8]: kd / pi, ks, -N/2, c_N
+        e = P["exponent"]
+        return torch.cat([P["kd"] * (1.0 / torch.pi), P["ks"], -0.5 * e, blinn_phong_normalization(e)], dim=-1)
+
+    objects = scene.objects
+    if not any(o.material.is_textured for o in objects):
+        table = torch.cat([row(o.material.params_at(None, 1, dtype)) for o in objects])         # [K, 8]
+        cols, seen = [], {}
+        for j in range(8):
+            values = table[:, j]
+            if bool((values == values[0]).all()):
+                cols.append(float(values[0]))
+            else:
+                cols.append(seen.setdefault(tuple(values.tolist()), values.contiguous()))
+        index = px.instance if any(isinstance(c, torch.Tensor) for c in cols) else None
+        return (tuple(cols[0:3]), tuple(cols[3:6]), cols[6], cols[7]), index
+    values = torch.zeros(8, px.count, dtype=dtype)
+    for k, sel in _objects(scene, px):
+        mat = objects[k].material
+        uv = px.material_uv()[sel].to(torch.float64) if mat.is_textured else None
+        values[:, sel] = row(mat.params_at(uv, px.count if len(objects) == 1 else int(sel.sum()), dtype)).t()
+    cols = list(values.unbind(0))
+    return (tuple(cols[0:3]), tuple(cols[3:6]), cols[6], cols[7]), None
+
+
+def _blinn_phong_direct(gb, scene, visibility, lights) -> torch.Tensor:
+    """:func:`direct_delta` of a scene of ``blinn_phong`` materials through :mod:`techniques._fused`."""
+    px = gb.pixels()
+    dtype = gb.dtype
+    lights = delta_lights(scene) if lights is None else lights
+    points = [(tuple(float(x) for x in lt.position), tuple(float(x) for x in lt.intensity))
+              for lt in lights if isinstance(lt, PointLight)]
+    dirs = [(tuple(-float(x) for x in lt.direction), tuple(float(x) for x in lt.irradiance))
+            for lt in lights if isinstance(lt, DirectionalLight)]
+    if len(points) + len(dirs) != len(lights):
+        raise TypeError("direct_delta takes point and directional lights only")
+    vis = None
+    if visibility is not None:                          # in the kernel's order: points, then directions
+        order = [i for i, lt in enumerate(lights) if isinstance(lt, PointLight)] + \
+                [i for i, lt in enumerate(lights) if isinstance(lt, DirectionalLight)]
+        vis = []
+        for i in order:
+            wi, _, dist = incident(lights[i], px.position)
+            vis.append(visibility(i, wi, dist).to(dtype).contiguous())
+    material, index = blinn_phong_columns(scene, px, dtype)
+    return _fused.blinn_phong_delta(px.position, px.shading_normal, px.geometric_normal, px.view, points, dirs,
+                                    material, index, vis)
 
 
 def diffuse_image(gb, scene, irradiance: torch.Tensor) -> torch.Tensor:

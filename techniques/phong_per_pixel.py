@@ -11,7 +11,7 @@ no shadows (Figure 11 claims none).
 from __future__ import annotations
 
 from .common import delta_light_reason, direct_delta, model_reason
-from .registry import Technique, register
+from .registry import SHADING_CHANNELS, Technique, register
 
 
 @register("phong_per_pixel")
@@ -19,8 +19,7 @@ class PhongPerPixel(Technique):
     survey = "§6.1 [7]"
     description = "Blinn-Phong evaluated per pixel with a local viewer (the exact per-pixel baseline)"
     capabilities = frozenset({"certain_isotropic", "dynamic_lighting", "dynamic_objects"})
-    reads = frozenset()
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+    needs = SHADING_CHANNELS
     probes = ("blinn_phong_teapot", "bump_plane", "textured_blinn_phong")
     unsupported = ("diffuse_corner", "lambert_sphere_studio", "unlit_teapot")
 

@@ -21,7 +21,17 @@ import torch
 
 from shadelab.geometry.frames import orthonormal_tangent
 
-__all__ = ["Frame", "shading_frame", "lit_side", "front_facing", "light_contributes"]
+__all__ = ["Frame", "shading_frame", "lit_side", "front_facing", "light_contributes", "contributes", "dot"]
+
+
+def dot(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Row-wise dot product ``[M]`` of ``[M, 3]`` vectors, as a_x b_x + a_y b_y + a_z b_z over the columns.
+
+    The same sum as ``(a * b).sum(-1)`` up to rounding, without its reduction over a last dimension
+    of 3, which eager torch runs about six times slower on the CPU (issue 14)."""
+    out = a[..., 0] * b[..., 0]
+    out.addcmul_(a[..., 1], b[..., 1])
+    return out.addcmul_(a[..., 2], b[..., 2])
 
 
 @dataclass(frozen=True, eq=False)
@@ -33,8 +43,16 @@ class Frame:
     n: torch.Tensor
 
     def to_local(self, v: torch.Tensor) -> torch.Tensor:
-        """World ``[M, 3]`` -> local (x along t, y along b, z along n)."""
-        return torch.stack([(v * self.t).sum(-1), (v * self.b).sum(-1), (v * self.n).sum(-1)], dim=-1)
+        """World ``[M, 3]`` -> local (x along t, y along b, z along n): three dot products (:func:`dot`),
+        written into the columns of one ``[M, 3]``."""
+        shape = torch.broadcast_shapes(v.shape, self.n.shape)
+        out = torch.empty(shape, dtype=torch.promote_types(v.dtype, self.n.dtype), device=v.device)
+        v = v.expand(shape)
+        for k, axis in enumerate((self.t, self.b, self.n)):
+            col = out[..., k]
+            torch.mul(v[..., 0], axis[..., 0], out=col)
+            col.addcmul_(v[..., 1], axis[..., 1]).addcmul_(v[..., 2], axis[..., 2])
+        return out
 
     def to_world(self, v: torch.Tensor) -> torch.Tensor:
         return v[:, 0:1] * self.t + v[:, 1:2] * self.b + v[:, 2:3] * self.n
@@ -47,7 +65,7 @@ def shading_frame(shading_normal: torch.Tensor, geometric_normal: torch.Tensor, 
                   wo: torch.Tensor) -> Frame:
     """The frame the BRDF is evaluated in: on ``shading_normal``, or on ``geometric_normal`` where the
     shading normal faces away from the viewer ``wo`` (unit, towards the eye)."""
-    away = (shading_normal * wo).sum(-1, keepdim=True) <= 0
+    away = dot(shading_normal, wo)[..., None] <= 0
     n = torch.where(away, geometric_normal, shading_normal)
     t, b = _tangent_frame(n, tangent)
     return Frame(t, b, n)
@@ -68,11 +86,11 @@ def _tangent_frame(n: torch.Tensor, tangent: torch.Tensor) -> tuple[torch.Tensor
     tangent equal to n leaves a residual (1 - n.n) n of 1e-7, along n, and its "orthonormal" frame had
     t = n and |b| ~ 0."""
     tiny = torch.finfo(n.dtype).tiny
-    t = tangent - (tangent * n).sum(-1, keepdim=True) * n
+    t = tangent - dot(tangent, n)[..., None] * n
     length = t.norm(dim=-1, keepdim=True)
     ok = length > PARALLEL * tangent.norm(dim=-1, keepdim=True)
     t = t / length.clamp_min(tiny)
-    t = t - (t * n).sum(-1, keepdim=True) * n
+    t = t - dot(t, n)[..., None] * n
     t = t / t.norm(dim=-1, keepdim=True).clamp_min(tiny)
     t = torch.where(ok, t, orthonormal_tangent(n))
     return t, torch.linalg.cross(n, t, dim=-1)
@@ -80,12 +98,12 @@ def _tangent_frame(n: torch.Tensor, tangent: torch.Tensor) -> tuple[torch.Tensor
 
 def lit_side(frame: Frame, geometric_normal: torch.Tensor, wi: torch.Tensor) -> torch.Tensor:
     """Bool ``[M]``: may light from ``wi`` contribute? (n . wi > 0 and n_g . wi > 0)"""
-    return ((frame.n * wi).sum(-1) > 0) & ((geometric_normal * wi).sum(-1) > 0)
+    return (dot(frame.n, wi) > 0) & (dot(geometric_normal, wi) > 0)
 
 
 def front_facing(geometric_normal: torch.Tensor, wo: torch.Tensor) -> torch.Tensor:
     """Bool ``[M]``: is the geometric front of the surface towards ``wo``?"""
-    return (geometric_normal * wo).sum(-1) > 0
+    return dot(geometric_normal, wo) > 0
 
 
 def light_contributes(frame: Frame, geometric_normal: torch.Tensor, wo: torch.Tensor,
@@ -97,3 +115,10 @@ def light_contributes(frame: Frame, geometric_normal: torch.Tensor, wo: torch.Te
     :func:`shading_frame` with the same ``wo``) and the geometric normal (:func:`lit_side`).
     """
     return front_facing(geometric_normal, wo) & lit_side(frame, geometric_normal, wi)
+
+
+def contributes(front: torch.Tensor, cos_n: torch.Tensor, cos_g: torch.Tensor) -> torch.Tensor:
+    """:func:`light_contributes` from its parts, for a loop that has them already: bool ``[M]``,
+    ``front`` (:func:`front_facing` with the view) and n . wi > 0 and n_g . wi > 0 (``cos_n`` = n . wi
+    in the BRDF's frame, ``cos_g`` = n_g . wi, ``[M]``, both world dot products)."""
+    return front & (cos_n > 0) & (cos_g > 0)

@@ -24,8 +24,8 @@ holds a 1024², B = 4 G-buffer of a technique's bench scene (its camera turned a
 the channels it reads, and runs its kernel: one row per technique, the heaviest against 4 GB.
 
 ``shadelab bench raster``: on the teapot scene of ``configs/bench/raster_teapot.yaml``, for 256², 512²
-and 1024²: the visibility pass (pyrender/OSMesa), the float64 edge resolution and barycentrics, the
-derivation time of every G-buffer channel, and Embree casting the same primary rays
+and 1024²: the visibility pass (pyrender/OSMesa), the per-camera triangle forms, the float64 hits with
+edge resolution, the G-buffer assembly, the derivation time of every G-buffer channel, and Embree casting the same primary rays
 (``DIR/raster.csv`` with ``--out``). Each figure is
 the median of ``repeats`` runs after a warm-up, with a fixed thread count that is printed.
 
@@ -48,7 +48,7 @@ import torch
 __all__ = ["best_time", "bench_raster", "bench_reference", "bench_kernels", "bench_memory", "bench_load", "teapot_configs",
            "gl_blinn_phong", "gl_stand_in", "copy_bandwidth", "median_time", "measure_technique", "bench_catalogue",
            "bench_probe", "bench_scene", "bench_scene_spec", "bench_techniques", "orbit_cameras", "KERNEL_CATALOGUE",
-           "KERNEL_COLUMNS", "MEMORY_COLUMNS", "RASTER_COLUMNS", "GL_STAND_IN"]
+           "KERNEL_COLUMNS", "MEMORY_COLUMNS", "RASTER_COLUMNS", "GL_STAND_IN", "compile_startup"]
 
 _ROOT = Path(__file__).resolve().parents[2]
 
@@ -77,7 +77,7 @@ def median_time(fn: Callable[[], object], repeats: int = 5, warmup: int = 1) -> 
 
 
 RASTER_COLUMNS = ("width", "height", "cameras", "pixels", "triangles", "rasterize_ms", "embree_ms",
-                  "rasterize_over_embree", "visibility_ms", "rays_ms", "edges_ms", "assembly_ms",
+                  "rasterize_over_embree", "visibility_ms", "forms_ms", "edges_ms", "assembly_ms",
                   "embree_refined_ms")
 
 
@@ -85,10 +85,13 @@ def bench_raster(sizes=(256, 512, 1024), repeats: int = 5, scene_path: str | Non
                  threads: int | None = None, out: str | Path | None = None) -> list[dict]:
     """Measure and print the raster stages; returns one dict of seconds per size (and, with ``out``,
     writes ``out/raster.csv`` with :data:`RASTER_COLUMNS`: ``rasterize_ms`` is the visibility pass, the
-    pixel-centre rays, the float64 barycentrics with edge resolution and the G-buffer assembly;
-    ``embree_ms`` Embree's raw first hits of the same primary rays)."""
+    per-camera triangle forms (:class:`shadelab.raster.primary.PrimaryRays`), the float64 hits with
+    edge resolution and the G-buffer assembly; ``embree_ms`` Embree's raw first hits of the same
+    primary rays). The scene's face one-rings, like Embree's BVH, are built once per scene before
+    timing (their build time is printed)."""
     from shadelab.raster import gl as _gl
     from shadelab.raster.gbuffer import CHANNELS, GBuffer
+    from shadelab.raster.primary import PrimaryRays
     from shadelab.raster.rasterize import _near_far, _resolve_edges
     from shadelab.raster.surface import SceneArrays
     from shadelab.geometry.rays import RayScene
@@ -102,14 +105,16 @@ def bench_raster(sizes=(256, 512, 1024), repeats: int = 5, scene_path: str | Non
     poses = [c.world_from_camera().numpy() for c in scene.cameras]
     yfovs = [float(np.radians(c.fov_deg)) for c in scene.cameras]
     arrays = SceneArrays.of(scene)
-    _ = arrays.vertex_faces
+    t0 = time.perf_counter()
+    _ = arrays.face_rings
+    rings = time.perf_counter() - t0
     t0 = time.perf_counter()
     rays = RayScene([o.mesh for o in scene.objects])
     build = time.perf_counter() - t0
     ntri = sum(o.mesh.num_faces for o in scene.objects)
     print(f"raster benchmark: {Path(path).name}, {ntri} triangles, {scene.num_cameras} camera(s), "
           f"torch threads {torch.get_num_threads()}, median of {repeats} after a warm-up "
-          f"(Embree scene build {build * 1e3:.1f} ms)")
+          f"(once per scene: face one-rings {rings * 1e3:.1f} ms, Embree scene build {build * 1e3:.1f} ms)")
     rows = []
     for n in sizes:
         nf = _near_far(scene)
@@ -120,22 +125,31 @@ def bench_raster(sizes=(256, 512, 1024), repeats: int = 5, scene_path: str | Non
             ids_holder["ids"] = torch.from_numpy(gl.visibility(meshes, poses, yfovs, n, n, nf)) - 1
 
         t_vis = median_time(visibility, repeats)
-        ids = ids_holder["ids"]
+        ids = ids_holder["ids"] + 1
         origins = torch.stack([c.origin() for c in scene.cameras])
         dirs = torch.stack([c.ray_directions(n, n) for c in scene.cameras])
-        t_dirs = median_time(lambda: torch.stack([c.ray_directions(n, n) for c in scene.cameras]), repeats)
-        gid_holder = {}
+
+        def forms():
+            return PrimaryRays.of(scene.cameras, n, n, arrays.vertices, arrays.faces)
+
+        t_dirs = median_time(forms, repeats)
+        primary = forms()
+        res = {}
 
         def resolve():
-            gid_holder["gid"], gid_holder["t"], gid_holder["bary"] = _resolve_edges(arrays, ids, origins, dirs)
+            res["hits"] = _resolve_edges(arrays, primary, ids)
 
         t_edges = median_time(resolve, repeats)
-        gid, hits = gid_holder["gid"], (gid_holder["t"], gid_holder["bary"])
-        t_bary = median_time(lambda: GBuffer.assemble(scene, n, n, gid, torch.float32, arrays, hits=hits), repeats)
+        hits = res["hits"]
+
+        def assemble():
+            return GBuffer.from_hits(scene, n, n, *hits, torch.float32, arrays, primary)
+
+        t_bary = median_time(assemble, repeats)
         channel_t = {}
         for name in CHANNELS:
             def derive(name=name):
-                gb = GBuffer.assemble(scene, n, n, gid, torch.float32, arrays, hits=hits)
+                gb = assemble()
                 t1 = time.perf_counter()
                 gb.channel(name)
                 return time.perf_counter() - t1
@@ -152,8 +166,8 @@ def bench_raster(sizes=(256, 512, 1024), repeats: int = 5, scene_path: str | Non
                      "embree": t_embree, "embree_raw": t_embree_raw})
         print(f"\n{n}x{n} ({pixels} pixels)")
         print(f"  {'stage':32s} {'ms':>9s} {'Mpix/s':>8s}")
-        for label, t in [("GL visibility pass (pyrender)", t_vis), ("pixel-centre rays", t_dirs),
-                         ("float64 barycentrics + edge resolution", t_edges), ("G-buffer assembly", t_bary),
+        for label, t in [("GL visibility pass (pyrender)", t_vis), ("triangle forms (per camera)", t_dirs),
+                         ("float64 hits + edge resolution", t_edges), ("G-buffer assembly", t_bary),
                          ("rasterize total", total)]:
             print(f"  {label:32s} {t * 1e3:9.2f} {pixels / t / 1e6:8.2f}")
         for name, t in channel_t.items():
@@ -166,7 +180,7 @@ def bench_raster(sizes=(256, 512, 1024), repeats: int = 5, scene_path: str | Non
                   "pixels": r["size"] ** 2 * scene.num_cameras, "triangles": ntri,
                   "rasterize_ms": r["raster_total"] * 1e3, "embree_ms": r["embree_raw"] * 1e3,
                   "rasterize_over_embree": r["raster_total"] / r["embree_raw"], "visibility_ms": r["visibility"] * 1e3,
-                  "rays_ms": r["rays"] * 1e3, "edges_ms": r["edges"] * 1e3, "assembly_ms": r["barycentrics"] * 1e3,
+                  "forms_ms": r["rays"] * 1e3, "edges_ms": r["edges"] * 1e3, "assembly_ms": r["barycentrics"] * 1e3,
                   "embree_refined_ms": r["embree"] * 1e3} for r in rows]
         print(f"wrote {_write_csv(Path(out) / 'raster.csv', RASTER_COLUMNS, table)}")
     return rows
@@ -517,6 +531,9 @@ def measure_technique(key: str, sizes=(256, 512, 1024), repeats: int = 5, camera
         for ch in needs:
             gb.channel(ch)
         gbuffer_rss = _peak_rss_mb()
+        t0 = time.perf_counter()
+        tech.shade(gb, scene, state)                # the first call: a compile or a cache load with --compile
+        t_first = time.perf_counter() - t0
         t = median_time(lambda: tech.shade(gb, scene, state), repeats)
         kernel_rss = _peak_rss_mb()
         pixels = int(gb.mask.sum())
@@ -524,7 +541,8 @@ def measure_technique(key: str, sizes=(256, 512, 1024), repeats: int = 5, camera
         t_gl = (median_time(lambda: gl_blinn_phong(scene, n, n, stand_in=stand_in, lights=gl_lights), repeats)
                 if gl else float("nan"))
         out["rows"].append({"width": n, "height": n, "cameras": scene.num_cameras, "pixels": pixels,
-                            "kernel_s": t, "bytes": pixels * 4 * (sum(CHANNELS[c] for c in needs) + 3),
+                            "kernel_s": t, "first_s": t_first,
+                            "bytes": pixels * 4 * (sum(CHANNELS[c] for c in needs) + 3),
                             "gl_s": t_gl, "gbuffer_rss_mb": gbuffer_rss, "peak_rss_mb": kernel_rss})
     return out
 
@@ -604,7 +622,8 @@ def _run_isolated(timeout: float | None = None, **kw) -> dict:
 
 
 KERNEL_COLUMNS = ("technique", "scene", "width", "height", "pixels", "kernel_ms", "mpix_s", "gb_s",
-                  "bandwidth_fraction", "gl_ms", "kernel_over_gl", "gl_note", "peak_rss_mb", "status", "reason")
+                  "bandwidth_fraction", "gl_ms", "kernel_over_gl", "gl_note", "peak_rss_mb", "first_ms", "compiled",
+                  "status", "reason")
 MEMORY_COLUMNS = ("technique", "scene", "width", "height", "cameras", "pixels", "setup_rss_mb",
                   "gbuffer_rss_mb", "peak_rss_mb", "status", "reason")
 
@@ -630,19 +649,85 @@ def _measure_all(keys, isolate: bool, timeout: float | None, **kw):
 
 def bench_kernels(sizes=(256, 512, 1024), repeats: int = 5, scene_path: str | None = None,
                   threads: int | None = None, keys: list[str] | None = None, out: str | Path | None = None,
-                  isolate: bool = True, timeout: float | None = 1800) -> list[dict]:
+                  isolate: bool = True, timeout: float | None = 1800, compile: bool = False) -> list[dict]:
     """Measure and print every registered technique's kernel (or ``keys``), each on its bench scene
     (:func:`bench_probe`; or all on ``scene_path``, skipping those that refuse it), one camera, at each
     ``[size, size]``; returns one dict per (technique, size) with :data:`KERNEL_COLUMNS`; with ``out``
-    also ``out/kernels.csv``. ``isolate``: each technique in a fresh process (its peak RSS is its own)."""
+    also ``out/kernels.csv``. ``isolate``: each technique in a fresh process (its peak RSS is its own).
+
+    ``compile``: the fused kernels through torch.compile (``SHADELAB_COMPILE=1`` in each child; isolate
+    only), after :func:`compile_startup` has measured the cold compile (a new cache folder) and the warm
+    start (a second process on it) once; ``first_ms`` is each size's first call (the compile or the
+    cache load, then the first run), which the median leaves out."""
+    import os
+
     keys = list(keys) if keys else bench_techniques()
+    if compile:
+        if not isolate:
+            raise ValueError("bench_kernels(compile=True) runs each technique in a fresh process (isolate)")
+        start = compile_startup(threads=threads)
+        print(f"torch.compile of the fused Blinn-Phong loop: cold compile {start['cold_s']:.1f} s (a new cache "
+              f"folder), warm start {start['warm_s']:.1f} s (a second process, artefacts from "
+              f"{start['cache']}); each a fresh process's first shade at {start['size']}², the kernel included")
+    env_before = os.environ.get("SHADELAB_COMPILE")
+    os.environ["SHADELAB_COMPILE"] = "1" if compile else "0"
+    try:
+        return _bench_kernels(sizes, repeats, scene_path, threads, keys, out, isolate, timeout, compile)
+    finally:
+        if env_before is None:
+            os.environ.pop("SHADELAB_COMPILE", None)
+        else:
+            os.environ["SHADELAB_COMPILE"] = env_before
+
+
+def compile_startup(size: int = 64, threads: int | None = None, key: str = "phong_per_pixel") -> dict:
+    """What a user of ``SHADELAB_COMPILE=1`` pays once: technique ``key``'s first shade at ``size``² in a
+    fresh process with a new, empty inductor cache folder (``cold_s``: dynamo, inductor and the C++
+    compiler), then in a second fresh process on the same folder (``warm_s``: artefacts loaded from the
+    FX graph cache). The users' folder is :func:`techniques._fused.compile_cache_dir` (under the
+    shadelab cache root); this measures in a temporary one, removed after."""
+    import json
+    import os
+    import shutil
+    import subprocess
+    import sys
+    import tempfile
+
+    code = ("import sys, time, json, torch; from shadelab.lab.bench import bench_scene, bench_probe; "
+            "from shadelab.raster.rasterize import rasterize; from techniques.registry import technique; "
+            "key, n = sys.argv[1], int(sys.argv[2]); scene = bench_scene(bench_probe(key)); "
+            "gb = rasterize(scene, n, n); tech = technique(key); state = tech.prepare(scene); "
+            "[gb.channel(c) for c in type(tech).needs]; t0 = time.perf_counter(); tech.shade(gb, scene, state); "
+            "print('@@first', json.dumps(time.perf_counter() - t0))")
+    folder = tempfile.mkdtemp(prefix="shadelab-inductor-")
+    env = dict(os.environ, SHADELAB_COMPILE="1", TORCHINDUCTOR_CACHE_DIR=folder,
+               PYTHONPATH=os.pathsep.join([str(_ROOT)] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
+    if threads:
+        env.update(OMP_NUM_THREADS=str(threads))
+    times = []
+    try:
+        for _ in range(2):
+            proc = subprocess.run([sys.executable, "-c", code, key, str(size)], cwd=_ROOT, env=env,
+                                  capture_output=True, text=True)
+            lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("@@first ")]
+            if not lines:
+                raise RuntimeError(f"compile_startup: the child failed: {proc.stderr.strip()[-500:]}")
+            times.append(json.loads(lines[-1].split(" ", 1)[1]))
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+    from techniques._fused import compile_cache_dir
+
+    return {"cold_s": times[0], "warm_s": times[1], "size": size, "cache": str(compile_cache_dir())}
+
+
+def _bench_kernels(sizes, repeats, scene_path, threads, keys, out, isolate, timeout, compile) -> list[dict]:
     bw = copy_bandwidth()
     print(f"kernel benchmark: {len(keys)} technique(s), each on its bench scene "
           f"({KERNEL_CATALOGUE.relative_to(_ROOT)}), " if not scene_path else f"kernel benchmark: {Path(scene_path).name}, ",
           end="")
     print(f"one camera, torch threads {threads or torch.get_num_threads()}, median of {repeats} after a warm-up"
           f"{', a fresh process per technique' if isolate else ''}; copy bandwidth {bw / 1e9:.1f} GB/s "
-          f"(float32, read + write)")
+          f"(float32, read + write){'; torch.compile (SHADELAB_COMPILE=1)' if compile else ''}")
     rows, nan = [], float("nan")
     for res in _measure_all(keys, isolate, timeout, sizes=sizes, repeats=repeats, scene_path=scene_path,
                             threads=threads, gl=True):
@@ -659,7 +744,8 @@ def bench_kernels(sizes=(256, 512, 1024), repeats: int = 5, scene_path: str | No
                          "pixels": r["pixels"], "kernel_ms": t * 1e3, "mpix_s": r["pixels"] / t / 1e6,
                          "gb_s": r["bytes"] / t / 1e9, "bandwidth_fraction": r["bytes"] / t / bw,
                          "gl_ms": r["gl_s"] * 1e3, "kernel_over_gl": t / r["gl_s"], "gl_note": res["gl_note"],
-                         "peak_rss_mb": r["peak_rss_mb"], "status": "ok", "reason": "",
+                         "peak_rss_mb": r["peak_rss_mb"], "first_ms": r.get("first_s", nan) * 1e3,
+                         "compiled": int(bool(compile)), "status": "ok", "reason": "",
                          # the names of the earlier bench rows
                          "size": r["width"], "kernel_s": t, "gl_s": r["gl_s"]})
         print(f"  {key}: done ({res['scene']}, precompute {res['prepare_s']:.1f} s"
@@ -672,19 +758,20 @@ def bench_kernels(sizes=(256, 512, 1024), repeats: int = 5, scene_path: str | No
     for n in sorted({r["width"] for r in ok}):
         print(f"\n{n}x{n}")
         print(f"  {'technique':28s} {'scene':32s} {'pixels':>8s} {'kernel ms':>10s} {'Mpix/s':>7s} {'GB/s':>6s} "
-              f"{'of copy':>7s} {'GL ms':>7s} {'kernel/GL':>9s} {'peak MiB':>8s}")
+              f"{'of copy':>7s} {'GL ms':>7s} {'kernel/GL':>9s} {'peak MiB':>8s} {'1st ms':>8s}")
         for r in (r for r in ok if r["width"] == n):
             star = "" if r["gl_note"] == "own" else "*"
             print(f"  {r['technique']:28s} {r['scene']:32s} {r['pixels']:8d} {r['kernel_ms']:10.2f} {r['mpix_s']:7.2f} "
                   f"{r['gb_s']:6.2f} {r['bandwidth_fraction']:7.1%} {r['gl_ms']:7.2f} {r['kernel_over_gl']:8.2f}{star:1s} "
-                  f"{r['peak_rss_mb']:8.0f}")
+                  f"{r['peak_rss_mb']:8.0f} {r['first_ms']:8.1f}")
     if any(r["gl_note"] != "own" for r in ok):
         print("\n  * pyrender's GLSL Blinn-Phong frame of the same geometry and camera with a stand-in blinn_phong "
               "material (and a stand-in point light where the scene has no point or directional one): the GLSL "
               "pass shades untextured blinn_phong and delta lights only; the frame's cost does not depend on the "
               "material's values")
     print("  pixels: foreground pixels shaded; GB/s: the bytes the kernel must move (its G-buffer channels in, "
-          "its image out, float32) over its time; peak MiB: the process's peak RSS after that size's kernel")
+          "its image out, float32) over its time; peak MiB: the process's peak RSS after that size's kernel; "
+          "1st ms: the first call at that size (with --compile: the compile or the cache load)")
     if out is not None:
         print(f"wrote {_write_csv(Path(out) / 'kernels.csv', KERNEL_COLUMNS, rows)}")
     return rows

@@ -177,7 +177,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         bench.bench_reference(scene_path=args.scene, threads=args.threads)
     elif args.what == "kernels":
         rows = bench.bench_kernels(sizes=tuple(args.sizes), repeats=args.repeats, scene_path=args.scene,
-                                   threads=args.threads, keys=args.techniques, out=args.out)
+                                   threads=args.threads, keys=args.techniques, out=args.out, compile=args.compile)
         return 1 if any(r["status"] == "failed" for r in rows) else 0
     elif args.what == "memory":
         rows = bench.bench_memory(size=max(args.sizes) if args.sizes_given else 1024, cameras=args.batch,
@@ -233,6 +233,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="kernels, memory: a subset of the registered techniques (default: all)")
     b.add_argument("--batch", type=int, default=4, help="memory: cameras in the G-buffer (default 4)")
     b.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    b.add_argument("--compile", action="store_true",
+                   help="kernels: the fused kernels through torch.compile (SHADELAB_COMPILE=1), after measuring "
+                        "the cold compile and the warm start once")
     b.add_argument("--baseline", default=None, metavar="DIR",
                    help="load: another checkout of the project, timed beside this one (before/after)")
     b.set_defaults(func=_cmd_bench, sizes_given=False)

@@ -164,3 +164,133 @@ def test_the_loop_takes_a_term_a_visibility_and_a_frame(quad_obj):
     got = light_loop(scene, pos, flat, px.geometric_normal.double(), px.view.double(),
                      lambda wi_l, wo_l, lit: torch.ones_like(wi_l), dtype=torch.float64)
     assert got.dtype == torch.float64 and torch.allclose(got, torch.full_like(got, 2.0))
+
+
+# --------------------------------------------------------------------------- the fused Blinn-Phong loop
+# techniques._fused.blinn_phong_delta is direct_delta's path where every material is blinn_phong: the
+# same sum reassociated (colours factored out of the light sum, tan^2 theta_h from |h x n|^2 instead of
+# the tangent frame). Checked against the straightforward loop below (the BRDF module's eval per object
+# and light, light_contributes, torch.where), in float64 (to 1e-12 relative: the maths is the same) and
+# float32 (to 2e-5 relative, max over the pixels, values above 1e-3 of the brightest).
+
+def straightforward_direct(gb, scene, visibility=None):
+    """The oracle: per light and object, BlinnPhong.eval in the pixel frame, masked by light_contributes."""
+    from shadelab import brdf as brdf_module
+    from shadelab.lighting.lights import incident
+    from techniques.common import delta_lights
+
+    px = gb.pixels()
+    frame = pixel_frame(px)
+    wo_l = torch.stack([(px.view * a).sum(-1) for a in (frame.t, frame.b, frame.n)], -1)
+    total = torch.zeros(px.count, 3, dtype=gb.dtype)
+    for i, light in enumerate(delta_lights(scene)):
+        wi, e, dist = incident(light, px.position)
+        wi_l = torch.stack([(wi * a).sum(-1) for a in (frame.t, frame.b, frame.n)], -1)
+        lit = light_contributes(frame, px.geometric_normal, px.view, wi)
+        for k, obj in enumerate(scene.objects):
+            sel = px.instance == k
+            uv = px.material_uv()[sel].double() if obj.material.is_textured else None
+            params = obj.material.params_at(uv, int(sel.sum()), gb.dtype)
+            f = brdf_module.get(obj.material.model).eval(wi_l[sel], wo_l[sel], params) * e[sel]
+            if visibility is not None:
+                f = f * visibility(i, wi, dist)[sel][:, None]
+            total[sel] += torch.where(lit[sel][:, None], f, 0.0)
+    return total
+
+
+TEXTURED_BLINN = {"type": "blinn_phong", "kd": {"type": "checker", "values": [[0.6, 0.2, 0.1], [0.1, 0.3, 0.5]],
+                                                "tiling": [4, 4]},
+                  "ks": 0.4, "exponent": {"type": "checker", "values": [8, 200], "tiling": [2, 2]}}
+
+
+GLOSSY_BLINN = {"type": "blinn_phong", "kd": [0.1, 0.2, 0.3], "ks": [0.9, 0.6, 0.3], "exponent": 900}
+
+
+def fused_probe(quad_obj, ball_material, camera, lights):
+    """The leaning quad (BLINN) and a sphere of ``ball_material`` above it."""
+    ball = {"name": "ball", "geometry": {"type": "sphere", "radius": 0.4, "subdivisions": 2},
+            "transform": {"translate": [0.0, 0.5, -0.3]}, "material": ball_material}
+    return sl.load_scene({"objects": [{"name": "quad", "geometry": {"type": "file", "path": quad_obj},
+                                       "material": BLINN}, ball],
+                          "lights": lights, "cameras": [camera], "shadows": False})
+
+
+FUSED_LIGHTS = [{"type": "point", "position": [0.5, 2.0, 1.5], "intensity": [4, 3, 2]}, UNDER_NG, FROM_ABOVE,
+                {"type": "directional", "direction": [0.3, -0.4, -1.0], "irradiance": [0.5, 1.0, 2.0]}]
+
+
+@pytest.mark.parametrize("dtype,rel", [(torch.float64, 1e-12), (torch.float32, 2e-5)], ids=["float64", "float32"])
+@pytest.mark.parametrize("ball_material", [GLOSSY_BLINN, TEXTURED_BLINN], ids=["constant", "textured"])
+@pytest.mark.parametrize("camera", [ABOVE, BELOW], ids=["above", "below"])
+def test_fused_blinn_phong_equals_the_straightforward_loop(quad_obj, ball_material, camera, dtype, rel):
+    """direct_delta's fused path (two objects, point and directional lights, the leaning quad's
+    normals, textured kd and exponent) against the BRDF module's eval per light and object, and
+    against direct_delta's generic loop (fused=False); in float64 and float32."""
+    scene = fused_probe(quad_obj, ball_material, camera, FUSED_LIGHTS)
+    gb = sl.rasterize(scene, W, H, dtype=dtype)
+    fused = direct_delta(gb, scene)
+    assert fused.dtype == dtype and torch.isfinite(fused).all()
+    oracle = straightforward_direct(gb, scene)
+    generic = direct_delta(gb, scene, fused=False)
+    scale = float(oracle.abs().max())
+    assert scale > 0 and (oracle > 0).any(-1).float().mean() > (0.3 if camera is ABOVE else 0.02)
+    for other in (oracle, generic):
+        err = (fused - other).abs() / other.abs().clamp_min(1e-3 * scale)
+        assert float(err.max()) < rel, float(err.max())
+    assert torch.equal(fused == 0, oracle == 0) or dtype == torch.float32   # the same lanes lit
+
+
+def test_fused_blinn_phong_with_visibility_and_explicit_lights(quad_obj):
+    """The fused path calls visibility(i, wi, dist) with each light's own index and world direction,
+    in the order of the lights given (points and directions mixed), as the generic loop does."""
+    scene = fused_probe(quad_obj, GLOSSY_BLINN, ABOVE, FUSED_LIGHTS)
+    gb = sl.rasterize(scene, W, H, dtype=torch.float64)
+    px = gb.pixels()
+
+    def vis(i, wi, dist):
+        assert wi.shape == (px.count, 3) and dist.shape == (px.count,)
+        return (0.25 + 0.25 * i) * (wi[:, 1] > 0.5).to(wi.dtype) + 0.1
+
+    fused = direct_delta(gb, scene, visibility=vis)
+    assert torch.allclose(fused, straightforward_direct(gb, scene, vis), rtol=1e-12, atol=0)
+    from techniques.common import delta_lights
+    lights = delta_lights(scene)[::-1]
+    assert torch.allclose(direct_delta(gb, scene, lights=lights, visibility=vis),
+                          direct_delta(gb, scene, lights=lights, visibility=vis, fused=False), rtol=1e-12, atol=0)
+
+
+def test_keep_and_select_columns_are_exact():
+    """keep drops masked lanes to +0.0 whatever they hold (Inf, NaN) and keeps the others bit for bit;
+    select_columns is torch.where, exactly, in float32 and float64."""
+    from techniques._fused import keep, lit_bits, select_columns
+
+    for dtype in (torch.float32, torch.float64):
+        x = torch.tensor([1.5, float("inf"), float("nan"), -2.0, 1e-30, -0.0], dtype=dtype)
+        mask = torch.tensor([True, False, False, True, True, False])
+        got = keep(x.clone(), lit_bits(mask, dtype))
+        want = torch.where(mask, x, 0.0)
+        assert torch.equal(got.view(torch.uint8), want.view(torch.uint8))
+        a = tuple(torch.randn(50, dtype=dtype) for _ in range(3))
+        b = tuple(torch.randn(50, dtype=dtype) for _ in range(3))
+        m = torch.rand(50) > 0.5
+        for s, x, y in zip(select_columns(m, a, b), a, b):
+            assert torch.equal(s, torch.where(m, x, y))
+
+
+@pytest.mark.slow
+def test_compiled_blinn_phong_equals_eager(quad_obj, tmp_path, monkeypatch):
+    """torch.compile of the fused kernel (SHADELAB_COMPILE=1) gives the eager kernel's image to float32
+    rounding (2e-6 relative), and the same in float64 (1e-12). Compiles (tens of seconds cold)."""
+    from techniques import _fused
+
+    monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", str(tmp_path / "inductor"))
+    for dtype, rel in ((torch.float32, 2e-6), (torch.float64, 1e-12)):
+        scene = fused_probe(quad_obj, GLOSSY_BLINN, ABOVE, FUSED_LIGHTS)
+        gb = sl.rasterize(scene, W, H, dtype=dtype)
+        eager = direct_delta(gb, scene)
+        monkeypatch.setenv(_fused.COMPILE_ENV, "1")
+        compiled = direct_delta(gb, scene)
+        monkeypatch.setenv(_fused.COMPILE_ENV, "0")
+        scale = float(eager.abs().max())
+        err = (compiled - eager).abs() / eager.abs().clamp_min(1e-3 * scale)
+        assert float(err.max()) < rel, float(err.max())

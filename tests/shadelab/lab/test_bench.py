@@ -125,13 +125,34 @@ def test_kernel_benchmark_writes_kernels_csv(tmp_path, capsys):
     for r in got:
         assert r["status"] == "ok" and r["width"] == r["height"]
         _numeric(r, ["width", "height", "pixels", "kernel_ms", "mpix_s", "bandwidth_fraction", "gl_ms",
-                     "kernel_over_gl", "peak_rss_mb"])
+                     "kernel_over_gl", "peak_rss_mb", "first_ms"])
+        assert r["compiled"] == "0"
         assert abs(float(r["kernel_over_gl"]) - float(r["kernel_ms"]) / float(r["gl_ms"])) < 1e-3 * float(r["kernel_over_gl"])
         assert abs(float(r["mpix_s"]) - int(r["pixels"]) / float(r["kernel_ms"]) / 1e3) < 1e-3 * float(r["mpix_s"])
     assert {r["scene"]: r["gl_note"] for r in got} == {"blinn_phong_teapot": "own",
                                                        "lambert_sphere_studio": "stand-in material and point light"}
     out = capsys.readouterr().out
     assert "stand-in blinn_phong material" in out and "kernels.csv" in out
+
+
+def test_the_compiled_kernel_bench_needs_fresh_processes_and_the_cli_flag(monkeypatch):
+    """``--compile`` reaches bench_kernels; compile=True without isolation is refused before anything is
+    compiled (each child sets SHADELAB_COMPILE=1; compilation stays out of the default tests)."""
+    from shadelab.lab import cli
+
+    with pytest.raises(ValueError, match="fresh process"):
+        bench.bench_kernels(sizes=(16,), repeats=1, keys=["phong_per_pixel"], isolate=False, compile=True)
+    seen = {}
+    monkeypatch.setattr(bench, "bench_kernels", lambda **kw: seen.update(kw) or [])
+    assert cli.main(["bench", "kernels", "--sizes", "16", "--techniques", "phong_per_pixel", "--compile"]) == 0
+    assert seen["compile"] is True and seen["sizes"] == (16,)
+
+
+@pytest.mark.slow
+def test_compile_startup_measures_a_cold_and_a_warm_process():
+    """The cold compile (a new cache folder) costs more than the warm start that loads its artefacts."""
+    start = bench.compile_startup(size=16)
+    assert start["cold_s"] > start["warm_s"] > 0
 
 
 def test_memory_benchmark_measures_a_fresh_process(tmp_path, capsys):
