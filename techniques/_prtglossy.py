@@ -49,6 +49,12 @@ lighting itself at every vertex and Gouraud interpolation of a constant is exact
 transfer gives ``kautz_sh_brdf``'s image exactly (up to the clamp: negative values of the truncated
 expansion, ringing that shadowed transfer makes more frequent, are clamped at 0 here).
 
+Memory and speed (issue 14): :func:`shade_radiance` walks each object's compacted pixels in fixed-size
+blocks (:mod:`techniques._chunk`), interpolating, rotating and looking up per block, so that its
+``[b, n^2, 3]`` and rotation-block temporaries are bounded by the block and not by the image; a
+material's base and linear-parameter view tables are looked up side by side in one bilinear read.
+Every pixel is independent: the image does not depend on the block size (to float rounding).
+
 Also here (the lighting's projection is :func:`techniques.common.environment_sh`, as ``prt_diffuse``'s): the
 ``supports`` rules both techniques share (:func:`reason`).
 """
@@ -59,11 +65,13 @@ import math
 
 import torch
 
-from shadelab.brdf.shading import front_facing
+from shadelab.brdf.shading import front_facing, shading_frame
 from shadelab.lighting.sh import sh_eval, sh_rotation_blocks
 from shadelab.raster.surface import SceneArrays
 
+from . import _factor as PM
 from . import _shbrdf as SB
+from ._chunk import block_size, chunked
 from ._transfer import (
     cast,
     cosine_directions,
@@ -75,7 +83,6 @@ from ._vertex import vertex_groups, vertex_surface
 from .common import (
     environment_reason,
     object_groups,
-    pixel_frame,
 )
 
 __all__ = [
@@ -205,29 +212,77 @@ def transferred_radiance(T: torch.Tensor, light: torch.Tensor, count: int) -> to
     return out.expand(count, -1, -1) if out.shape[0] == 1 else out
 
 
-def shade_radiance(gbuffer, scene, state: dict, radiance: torch.Tensor) -> torch.Tensor:
+def _pixel_interpolator(gbuffer, values: torch.Tensor):
+    """A function of pixel rows ``[b]`` (indices into the compacted foreground) giving ``values``
+    ``[V, C]`` (per vertex, all objects in scene order) interpolated there with the G-buffer's exact
+    barycentrics: ``[b, C]`` in ``values``' dtype (three gathered rows weighted and summed per block, so
+    that no ``[N, 3, C]`` gather of the whole image is ever made; GBuffer.interpolate_compact's
+    arithmetic in ``values``' dtype), from the G-buffer's float64 barycentrics ``[N, 3]``
+    (:meth:`~shadelab.raster.gbuffer.GBuffer.foreground_barycentric`)."""
+    px = gbuffer.pixels()
+    arrays = SceneArrays.of(gbuffer.scene)
+    corner_ids = arrays.faces[arrays.face_offsets[px.instance] + px.triangle]                # [N, 3] vertices
+    bary = gbuffer.foreground_barycentric()                                                  # [N, 3]
+
+    def at(rows: torch.Tensor) -> torch.Tensor:
+        ids, w = corner_ids[rows], bary[rows].to(values.dtype)                               # [b, 3] each
+        out = values[ids[:, 0]] * w[:, 0:1]                                                  # [b, C]
+        out.addcmul_(values[ids[:, 1]], w[:, 1:2])
+        return out.addcmul_(values[ids[:, 2]], w[:, 2:3])
+
+    return at
+
+
+def _material_tables(state: dict, i: int, dtype: torch.dtype) -> tuple[torch.Tensor, list[str]]:
+    """Material ``i``'s view tables side by side, ``[R, R, (1 + P) n^2 3]`` in ``dtype`` (``base_i``
+    then ``unit_i_<p>`` for each of its P linear textured parameters), so that one bilinear lookup
+    per pixel serves them all (the lookup is channel-wise: the same values as P + 1 lookups)."""
+    linear = list(state[f"linear_{i}"])
+    parts = [state[f"base_{i}"]] + [state[f"unit_{i}_{p}"] for p in linear]
+    return torch.cat(parts, dim=-1).to(dtype), linear
+
+
+def shade_radiance(gbuffer, scene, state: dict, radiance: torch.Tensor, block: int | None = None) -> torch.Tensor:
     """Eq. 51 at the foreground pixels: the per-vertex transferred radiance ``radiance`` ``[V, n^2, 3]``
     (world SH) interpolated with the exact barycentrics, rotated into each pixel's (t, b, n) frame
     (Eq. 47), dotted with the pixel's material's c(v) at its local view (``state``: :func:`techniques._shbrdf.view_tables`
     plus ``"bands"``). Returns ``[B, H, W, 3]`` in the G-buffer's dtype, 0 where a pixel sees a
     triangle's back and on the background; negative values of the truncated expansion (ringing, in
-    deep shadow mostly) clamped at 0."""
+    deep shadow mostly) clamped at 0.
+
+    The per-pixel work runs object by object over blocks of ``block`` compacted pixels
+    (:func:`techniques._chunk.chunked`; default :data:`techniques._chunk.DEFAULT_BLOCK`): its
+    ``[b, n^2, 3]`` and rotation-block temporaries are bounded by the block, not the image, and the
+    result is the same for every block size (every pixel is independent)."""
     px = gbuffer.pixels()
     dtype = gbuffer.dtype
     bands = int(state["bands"])
     v, k = radiance.shape[:2]
-    lp = gbuffer.interpolate_compact(radiance.reshape(v, k * 3).to(dtype)).reshape(-1, k, 3)      # [N, K, 3]
-    frame = pixel_frame(px)
-    wo = frame.to_local(px.view.to(dtype))
-    blocks = sh_rotation_blocks(SB.frame_rotation(frame).to(dtype), bands)
-    local = torch.cat([torch.matmul(blk, lp[:, l * l:(l + 1) ** 2]) for l, blk in enumerate(blocks)], dim=1)
+    interp = _pixel_interpolator(gbuffer, radiance.reshape(v, k * 3).to(dtype))
+    ns, ng, tan, view = px.shading_normal, px.geometric_normal, px.tangent, px.view.to(dtype)
     out = torch.zeros(px.count, 3, dtype=dtype)
     index = state["material_index"]
+    size = block_size(block)
+    zero = torch.zeros((), dtype=dtype)
+    tables: dict[int, tuple[torch.Tensor, list[str]]] = {}
     for sel, _model, P in object_groups(scene, px, dtype):
-        i = index[int(px.instance[sel][0])]
-        c = SB.lookup_coefficients(state[f"base_{i}"], wo[sel])
-        for p in state[f"linear_{i}"]:
-            c = c + P[p].to(dtype)[:, None, :] * SB.lookup_coefficients(state[f"unit_{i}_{p}"], wo[sel])
-        out[sel] = SB.dot(local[sel], c)
-    out = torch.where(front_facing(px.geometric_normal, px.view)[:, None], out, torch.zeros((), dtype=dtype))
-    return px.scatter(out.clamp_min(0.0))
+        rows_all = sel.nonzero()[:, 0]
+        i = index[int(px.instance[rows_all[0]])]
+        if i not in tables:
+            tables[i] = _material_tables(state, i, dtype)
+        table, linear = tables[i]
+        for s in chunked(rows_all.numel(), size):
+            rows = rows_all[s]
+            frame = shading_frame(ns[rows], ng[rows], tan[rows], view[rows])
+            wo = frame.to_local(view[rows])                                                  # [b, 3] local
+            lp = interp(rows).reshape(-1, k, 3)                                              # [b, K, 3] world SH
+            blocks = sh_rotation_blocks(SB.frame_rotation(frame), bands)
+            local = torch.cat([torch.bmm(blk, lp[:, l * l:(l + 1) ** 2]) for l, blk in enumerate(blocks)], dim=1)
+            c_all = PM.lookup(table, wo).reshape(rows.numel(), 1 + len(linear), k, 3)         # [b, 1 + P, K, 3]
+            c = c_all[:, 0]
+            for j, p in enumerate(linear):
+                c = c + P[p][s].to(dtype)[:, None, :] * c_all[:, 1 + j]
+            res = SB.dot(local, c)                                                            # [b, 3]
+            res = torch.where(front_facing(ng[rows], view[rows])[:, None], res, zero)
+            out[rows] = res.clamp_min(0.0)
+    return px.scatter(out)

@@ -66,7 +66,7 @@ from . import _prtglossy as PG
 from . import _shbrdf as SB
 from ._transfer import TransferParams
 from .common import environment_sh
-from .registry import Technique, param, register
+from .registry import FRAME_CHANNELS, Technique, param, register
 
 __all__ = [
     "CPCAPRT",
@@ -376,8 +376,7 @@ class CPCAPRT(Technique):
     Params = Params
     knob = "clusters"
     reads = frozenset({"geometry", "materials"})
-    react_reads = frozenset({"lights"})
-    needs = ("geometric_normal", "shading_normal", "tangent", "view")
+    needs = FRAME_CHANNELS
     probes = ("prt_glossy_torus_ground_studio", "prt_ward_torus_ground_studio")
     unsupported = ("lambert_sphere_studio_point", "blinn_phong_teapot", "mirror_sphere_sky")
     # (the first setting is the one the dynamic-scene checks use)
@@ -431,5 +430,6 @@ class CPCAPRT(Technique):
 
     def shade(self, gbuffer, scene, state) -> torch.Tensor:
         """``[B, H, W, 3]`` radiance in the G-buffer's dtype, 0 on the background: the CPCA transferred
-        radiance per vertex (:meth:`vertex_radiance`), then as ``prt_glossy``."""
+        radiance per vertex (:meth:`vertex_radiance`), then as ``prt_glossy`` (over blocks of
+        compacted pixels, :func:`techniques._prtglossy.shade_radiance`)."""
         return PG.shade_radiance(gbuffer, scene, state, self.vertex_radiance(state))

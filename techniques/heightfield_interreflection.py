@@ -27,7 +27,11 @@ What this file does (per height field, techniques/_horizon.py):
   hemisphere rule), then the incident radiance table L_in(x, i) = L_d,i(S_i(x)) (bilinear lookup of
   L_d at the hit coordinates: the dependent texture read), then per pixel p at its uv: bilinear L_in,
   and L_out(p) = direct(p) + sum_i f_p(d_i, v) cos theta_i L_in(p, i) 4 pi / D (for Lambert,
-  rho/pi sum L cos dw), direct(p) being horizon_map's (exact BRDF x horizon visibility).
+  rho/pi sum L cos dw), direct(p) being horizon_map's (exact BRDF x horizon visibility). The per-pixel
+  gather (:func:`gather_bounce`) runs over blocks of the height field's compacted pixels
+  (:mod:`techniques._chunk`; issue 14: its ``[b, D, 3]`` temporaries are bounded by the block, not the
+  image), each pixel's frame built once and broadcast over the D directions; for a Lambertian field the
+  sum over directions is one product of the masked cosines with L_in, times k_d / pi.
 
 Choices: directions over the sphere (the survey's words) rather than the hemisphere, so slopes see
 directions below the base plane; the solid angle is uniform, which assumes the object's transform is
@@ -46,14 +50,19 @@ from dataclasses import dataclass
 import torch
 
 from shadelab import brdf as brdf_module
-from shadelab.brdf.shading import lit_side, shading_frame
+from shadelab.brdf.base import INV_PI
+from shadelab.brdf import texture
+from shadelab.brdf.shading import Frame, dot, shading_frame
 
 from shadelab.schema import Integer
 
 from ._horizon import (F64, bilinear, halton, height_fields, horizon_tables, horizon_visibility,
                        horizon_visibility_fn, light_local, support_reason, texel_surface, texel_uv)
+from ._chunk import block_size, chunked
 from .common import direct_delta, light_loop
-from .registry import Technique, param, register
+from .registry import SHADING_CHANNELS, Technique, param, register
+
+__all__ = ["HeightfieldInterreflection", "Params", "gather_bounce", "scattering_textures", "sphere_directions"]
 
 
 @dataclass(frozen=True)
@@ -147,7 +156,7 @@ class HeightfieldInterreflection(Technique):
     Params = Params
     knob = "directions"
     reads = frozenset({"geometry", "materials"})
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view", "uv")
+    needs = SHADING_CHANNELS + ("uv",)
     probes = ("heightfield_bounce",)
     unsupported = ("heightfield_grazing", "diffuse_corner", "heightfield_sky")
     extremes = ({"directions": 1, "resolution": 2, "azimuths": 2}, {"directions": 32, "resolution": 8, "azimuths": 8})
@@ -213,35 +222,69 @@ class HeightfieldInterreflection(Technique):
 
     def shade(self, gbuffer, scene, state):
         """[B, H, W, 3] radiance in the G-buffer's dtype: direct (exact BRDF x horizon visibility) plus
-        one bounce gathered through the scattering textures."""
+        one bounce gathered through the scattering textures.
+
+        The gather runs over blocks of compacted pixels of each height field
+        (:func:`techniques._chunk.chunked`; default :func:`techniques._chunk.block_size` for D rows a
+        pixel), so its ``[b, D, 3]`` temporaries are bounded by the block; the image is the same for
+        every block size."""
         px = gbuffer.pixels()
         dtype = gbuffer.dtype
         total = direct_delta(gbuffer, scene, visibility=horizon_visibility_fn(gbuffer, scene, state))
         d_count = self.params.directions
         weight = 4.0 * math.pi / d_count
+        size = block_size(per_pixel=d_count)
         for hf in height_fields(scene):
             if hf.obj not in state["objects"]:
                 continue
-            sel = px.instance == hf.obj
-            m = int(sel.sum())
-            if m == 0:
+            rows_all = (px.instance == hf.obj).nonzero()[:, 0]
+            if rows_all.numel() == 0:
                 continue
             lin = self.incident_table(scene, hf, state, dtype)                 # [R, R, D, 3]
-            uv = px.uv[sel].to(F64)
-            channel = torch.arange(d_count).repeat(m)
-            lin_px = bilinear(lin, uv.repeat_interleave(d_count, 0), channel)  # [m D, 3]
             world = state["dirs"] @ hf.L.T
             world = (world / world.norm(dim=-1, keepdim=True)).to(dtype)       # [D, 3]
-            rep = lambda x: x[:, None].expand(m, d_count, *x.shape[1:]).reshape(-1, *x.shape[1:])
-            ns, tan, view = rep(px.shading_normal[sel]), rep(px.tangent[sel]), rep(px.view[sel])
-            ng = rep(_surface_normal(hf, px.geometric_normal[sel], px.shading_normal[sel]))
-            frame = shading_frame(ns, ng, tan, view)
-            wi = world[None].expand(m, d_count, 3).reshape(-1, 3)
-            mat = scene.objects[hf.obj].material
-            model = brdf_module.get(mat.model)
-            params = mat.params_at(rep(px.uv[sel].to(F64)) if mat.is_textured else None, m * d_count, dtype)
-            ok = lit_side(frame, ng, wi)
-            f = model.eval(frame.to_local(wi), frame.to_local(view), params)
-            contrib = torch.where(ok[:, None], f * lin_px, 0.0).reshape(m, d_count, 3).sum(1) * weight
-            total[sel] = total[sel] + contrib
+            for s in chunked(rows_all.numel(), size):
+                rows = rows_all[s]
+                total[rows] += gather_bounce(hf, px, rows, lin, world, scene.objects[hf.obj].material, weight)
         return px.scatter(total)
+
+
+def gather_bounce(hf, px, rows: torch.Tensor, lin: torch.Tensor, world: torch.Tensor, mat, weight: float,
+                  fast: bool = True) -> torch.Tensor:
+    """The bounce at the foreground pixels ``rows`` ``[b]`` of one height field: ``sum_i [lit]
+    f_p(d_i, v) cos theta_i L_in(p, i) weight`` ``[b, 3]`` (world directions ``world`` ``[D, 3]``, the
+    incident table ``lin`` ``[R, R, D, 3]`` read bilinearly at each pixel's uv).
+
+    The pixel's frame is built once for its D directions. ``fast`` and a Lambertian ``mat``:
+    ``f cos = k_d / pi cos theta_i``, so the sum is one ``[b, 1, 4 D] @ [b, 4 D, 3]`` product of the
+    masked cosines (``[b, 3] @ [3, D]``) times the four bilinear weights with the four texels' L_in,
+    times k_d / pi (the BRDF's eval and the lookup regrouped: equal up to rounding); otherwise the
+    model's eval over the ``[b D]`` (pixel, direction) pairs, the frame broadcast over the directions."""
+    dtype = lin.dtype
+    b, d_count = rows.numel(), world.shape[0]
+    uv = px.uv[rows].to(F64)
+    ns, tan, view = px.shading_normal[rows], px.tangent[rows], px.view[rows]
+    ng = _surface_normal(hf, px.geometric_normal[rows], ns)
+    frame = shading_frame(ns, ng, tan, view)                                    # [b] frames
+    params = mat.params_at(uv if mat.is_textured else None, b, dtype)          # [b, C] per pixel
+    zero = torch.zeros((), dtype=dtype)
+    if fast and mat.model == "lambert":
+        cos = frame.n @ world.T                                                 # [b, D] n . d_i
+        keep = (cos > 0) & ((ng @ world.T) > 0) & (dot(frame.n, view) > 0)[:, None]   # lit_side, eval's wo_z
+        w = torch.where(keep, cos, zero)
+        res = lin.shape[0]
+        x = texture.texel_coordinate(uv[:, 0], res)
+        y = texture.texel_coordinate(uv[:, 1], res)
+        idx, beta = texture.bilinear_taps(x, y, res, res)                        # [b, 4] texels, weights
+        corners = lin.reshape(res * res, d_count * 3)[idx.reshape(-1)].reshape(b, 4 * d_count, 3)
+        wb = (beta.to(dtype)[:, :, None] * w[:, None, :]).reshape(b, 1, 4 * d_count)
+        return params["kd"].to(dtype) * (torch.bmm(wb, corners)[:, 0] * (INV_PI * weight))
+    lin_px = bilinear(lin, uv)                                                  # [b, D, 3]
+    wi_l = Frame(frame.t[:, None], frame.b[:, None], frame.n[:, None]).to_local(world[None])   # [b, D, 3]
+    wo_l = frame.to_local(view)                                                 # [b, 3]
+    ok = (dot(frame.n[:, None], world[None]) > 0) & (dot(ng[:, None], world[None]) > 0)     # lit_side, [b, D]
+    model = brdf_module.get(mat.model)
+    rep = {k: v.repeat_interleave(d_count, 0) for k, v in params.items()}     # [b D, C]
+    f = model.eval(wi_l.reshape(-1, 3), wo_l[:, None].expand(b, d_count, 3).reshape(-1, 3), rep)
+    contrib = torch.where(ok.reshape(-1, 1), f * lin_px.reshape(-1, 3), zero)
+    return contrib.reshape(b, d_count, 3).sum(1) * weight

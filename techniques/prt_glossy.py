@@ -60,7 +60,7 @@ from . import _prtglossy as PG
 from . import _shbrdf as SB
 from ._transfer import TransferParams
 from .common import environment_sh
-from .registry import Technique, param, register
+from .registry import FRAME_CHANNELS, Technique, param, register
 
 __all__ = ["PRTGlossy", "Params"]
 
@@ -83,8 +83,7 @@ class PRTGlossy(Technique):
     Params = Params
     knob = "bands"
     reads = frozenset({"geometry", "materials"})
-    react_reads = frozenset({"lights"})
-    needs = ("geometric_normal", "shading_normal", "tangent", "view")
+    needs = FRAME_CHANNELS
     probes = ("prt_glossy_torus_ground_studio", "prt_ward_torus_ground_studio", "prt_torus_ground_studio",
               "prt_textured_torus_ground_studio")
     unsupported = ("lambert_sphere_studio_point", "blinn_phong_teapot", "mirror_sphere_sky",
@@ -114,6 +113,7 @@ class PRTGlossy(Technique):
 
     def shade(self, gbuffer, scene, state) -> torch.Tensor:
         """``[B, H, W, 3]`` radiance in the G-buffer's dtype, 0 on the background: ``T_p L`` per vertex
-        ``[V, n^2, 3]``, interpolated, rotated into each pixel's tangent frame, integrated (Eq. 51)."""
+        ``[V, n^2, 3]``, interpolated, rotated into each pixel's tangent frame, integrated (Eq. 51), over
+        blocks of compacted pixels (:func:`techniques._prtglossy.shade_radiance`)."""
         radiance = PG.transferred_radiance(state["T"], state["L"], PG.vertex_count(scene))
         return PG.shade_radiance(gbuffer, scene, state, radiance)

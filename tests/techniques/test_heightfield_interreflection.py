@@ -127,11 +127,8 @@ def test_the_old_state_gathers_a_moved_lights_bounce():
     measured 0.0042 (whole image 0.062); bound x1.5."""
     scene = _probe()[0]
     tech, state = _state(directions=64)
-    moved = scene.with_spec(lights=[{"type": "directional", "direction": [0.6, -0.5, -0.6],
-                                     "irradiance": [3.0, 3.0, 3.0]}])
-    gb = sl.rasterize(moved, W, H)
-    ref = render_reference(moved, gb, spp=128)
-    direct = render_reference(moved.with_spec(bounces=0), gb, spp=8)
+    moved, gb, ref, direct = probing.relit(scene, [{"type": "directional", "direction": [0.6, -0.5, -0.6],
+                                                    "irradiance": [3.0, 3.0, 3.0]}], W, H, {"bounces": 0}, spp=128)
     h = technique("horizon_map", azimuths=32, resolution=32)
     own_direct = h.shade(gb, moved, h.precompute(moved))
     err = relmse(tech.shade(gb, moved, state) - own_direct, ref, gb.mask, ref.radiance - direct.radiance)
@@ -227,3 +224,38 @@ def test_bump_map_scored_against_the_height_field_reference():
 BUMP_NEW = 2.6e-4        # measured (D = 64, 32^2 texels, 48 x 36, 64 spp; 3.3e-4 at D = 16)
 BUMP_FLAT = 3.0e-3       # measured against the flat plane's reference
 BUMP_MEAN = 1.004        # measured mean brightness ratio
+
+
+# ------------------------------------------------------- the gather's Lambertian fast path (issue 14)
+
+@functools.lru_cache(maxsize=None)
+def _small(material: str, dtype=torch.float32):
+    """(technique, scene, gbuffer, state) on the probe's height field with ``material``, 32 x 24, two
+    cameras: D = 16 directions, an 8^2 table."""
+    spec = probing.scene_spec(PROBE)
+    if material != "lambert":
+        spec["objects"][0]["material"] = {"type": material, "kd": [0.5, 0.4, 0.3], "ks": [0.4, 0.4, 0.4],
+                                          "exponent": 30}
+    scene = sl.load_scene(spec)
+    tech = technique("heightfield_interreflection", directions=16, resolution=8, azimuths=8)
+    return tech, scene, sl.rasterize(scene, 32, 24, dtype=dtype), tech.precompute(scene)
+
+
+def test_lambertian_fast_path_is_the_brdf_sum():
+    """The Lambertian gather as one product of masked cosines and L_in (times k_d / pi) equals the sum
+    of the model's eval over every (pixel, direction) pair: to 1e-12 relative in float64, and the bounce
+    is not zero (the probe's valleys see lit slopes)."""
+    from techniques.heightfield_interreflection import gather_bounce
+
+    tech, scene, gb, state = _small("lambert", torch.float64)
+    hf = height_fields(scene)[0]
+    px = gb.pixels()
+    rows = (px.instance == hf.obj).nonzero()[:, 0]
+    lin = tech.incident_table(scene, hf, state, torch.float64)
+    world = state["dirs"] @ hf.L.T
+    world = world / world.norm(dim=-1, keepdim=True)
+    mat = scene.objects[hf.obj].material
+    fast = gather_bounce(hf, px, rows, lin, world, mat, 4.0 * torch.pi / 16)
+    slow = gather_bounce(hf, px, rows, lin, world, mat, 4.0 * torch.pi / 16, fast=False)
+    assert float(slow.abs().max()) > 0
+    torch.testing.assert_close(fast, slow, rtol=1e-12, atol=1e-12 * float(slow.abs().max()))

@@ -16,7 +16,8 @@ not declare fails:
 - a scene part that the precompute does not read (``reads``) can change (a light moves, the objects
   move, the materials change) keeping ``precompute_inputs`` and so the cache key, and the old state
   shades the changed scene as a fresh precompute does; a part it reads changes the key;
-- no NaN or Inf, and nothing on the background, on every probe at every ``extremes`` setting.
+- no NaN or Inf, and nothing on the background, on every probe at every ``extremes`` setting;
+- the image does not depend on the block size of a kernel that walks its pixels in blocks.
 
 Technique-specific properties (analytic cases, convergence along the knob, error bounds, the claims)
 stay in each technique's own ``test_<key>.py``.
@@ -253,6 +254,24 @@ def test_extreme_parameters_stay_finite(probes, key, name, i):
     bad = int((~torch.isfinite(img)).sum())
     assert bad == 0, f"{bad} NaN or Inf values"
     assert bool((img[~mask] == 0).all()), "light on the background"
+
+
+@pytest.mark.parametrize("key, name", SERVED)
+def test_the_image_does_not_depend_on_the_pixel_block(probes, key, name, monkeypatch):
+    """A kernel that walks the compacted pixels in blocks (:mod:`techniques._chunk`, so that its peak
+    memory is bounded by the block) shades the same image, to float32 rounding, with blocks of a few
+    dozen pixels (many blocks, a ragged last one, boundaries inside objects) as with the defaults."""
+    from techniques import _chunk
+
+    cls = CLASSES[key]
+    tech = cls(**settings(cls)[0])
+    gb, scene = probes.gbuffer(name), probes.scene(name)
+    whole = image_of(probes, key, 0, name)
+    monkeypatch.setattr(_chunk, "DEFAULT_BLOCK", 61)
+    monkeypatch.setattr(_chunk, "DEFAULT_ROWS", 61 * 16)
+    assert _chunk.block_size() == 61 and int(gb.mask.sum()) > 3 * 61
+    blocked = shade(tech, gb, scene, state_of(probes, key, 0, name))
+    assert_float32_equal(blocked, whole, f"{key} on {name} in blocks of 61 pixels against the defaults")
 
 
 @pytest.mark.parametrize("key, name, part", PARTS)

@@ -299,3 +299,50 @@ def test_supports():
     banks = sl.load_scene(banks, base_dir=SCENES)
     assert tech.supports(banks) is None
     assert "k_d/pi" in inter.supports(banks)
+
+
+# ----------------------------------------------------------------------- the blocked kernel (issue 14)
+
+def _eq51_whole_image(gb, scene, state, radiance):
+    """Eq. 51 over the whole compacted foreground at once, the pre-blocking formulation (the G-buffer's
+    own interpolation, every pixel's frame, rotation blocks and view-table lookups in one go)."""
+    from shadelab.brdf.shading import front_facing
+    from shadelab.lighting.sh import sh_rotation_blocks
+    from techniques import _shbrdf as SB
+    from techniques.common import object_groups, pixel_frame
+
+    px, dtype, bands = gb.pixels(), gb.dtype, int(state["bands"])
+    v, k = radiance.shape[:2]
+    lp = gb.interpolate_compact(radiance.reshape(v, k * 3).to(dtype)).reshape(-1, k, 3)
+    frame = pixel_frame(px)
+    wo = frame.to_local(px.view)
+    blocks = sh_rotation_blocks(SB.frame_rotation(frame), bands)
+    local = torch.cat([blk @ lp[:, l * l:(l + 1) ** 2] for l, blk in enumerate(blocks)], dim=1)
+    out = torch.zeros(px.count, 3, dtype=dtype)
+    for sel, _model, P in object_groups(scene, px, dtype):
+        i = state["material_index"][int(px.instance[sel][0])]
+        c = SB.lookup_coefficients(state[f"base_{i}"], wo[sel])
+        for p in state[f"linear_{i}"]:
+            c = c + P[p][:, None, :] * SB.lookup_coefficients(state[f"unit_{i}_{p}"], wo[sel])
+        out[sel] = SB.dot(local[sel], c)
+    out = torch.where(front_facing(px.geometric_normal, px.view)[:, None], out, 0.0)
+    return px.scatter(out.clamp_min(0.0))
+
+
+@pytest.mark.parametrize("name", ["prt_ward_torus_ground_studio", "prt_textured_torus_ground_studio"])
+def test_blocked_kernel_equals_the_whole_image(name):
+    """Issue 14 (memory): the per-pixel work runs over blocks of compacted pixels. Blocks of 97 pixels
+    (tens of blocks, boundaries inside each object) equal the pre-blocking whole-image formulation of
+    Eq. 51 to 1e-12 in float64 (the textured probe exercises the linear parameters' tables, looked up
+    side by side). That any block size gives the same image, for every technique, is the protocol's
+    (tests/techniques/test_protocol.py)."""
+    scene = _scene(name)
+    tech = technique("prt_glossy", rays=8, bands=3, resolution=4)
+    state = tech.prepare(scene)
+    radiance = PG.transferred_radiance(state["T"], state["L"], PG.vertex_count(scene))
+    gb64 = sl.rasterize(scene, *PROBE_SIZE, dtype=F64)
+    assert int(gb64.mask.sum()) > 10 * 97
+    expected = _eq51_whole_image(gb64, scene, state, radiance)
+    got = PG.shade_radiance(gb64, scene, state, radiance, block=97)
+    assert got.dtype == F64 and float(expected.abs().max()) > 0
+    torch.testing.assert_close(got, expected, rtol=1e-12, atol=1e-12 * float(expected.abs().max()))
