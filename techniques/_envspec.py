@@ -28,6 +28,8 @@ Public API
   bilinear lookup near the rim is not darkened.
 * :func:`lookup(param, image, dirs)` -> ``[..., 3]``: bilinear lookup of a map (edge-clamped per cube
   face / disc image; lat-long with Mitsuba's rule), world ``dirs [..., 3]``, image's dtype.
+* :func:`lookup_slices(param, image, dirs, x)` -> ``[N, 3]``: a stack of K maps in the channel axis read
+  at fractional slice ``x [N]`` (linear between the two slices about it; only those two are gathered).
 * :func:`solid_angles(param, R)` -> exact per-texel solid angles (image shape).
 * :func:`resample(env, param, R, supersample)` (0 = :func:`auto_supersample`) -> the environment itself in a parameterisation, each
   texel the solid-angle-weighted mean of ``env.lookup`` over the texel (``supersample^2`` stratified
@@ -84,15 +86,16 @@ from typing import Callable
 
 import torch
 
+from shadelab.brdf.texture import sample_2d, texel_coordinate
 from shadelab.lighting.envmap import (
     EnvMap, cube_coords, cube_lookup, cube_solid_angles, cube_texel_directions, latlong_lookup,
-    latlong_node_directions, latlong_solid_angles, paraboloid_direction, paraboloid_lookup,
-    paraboloid_solid_angles, sphere_map_direction, sphere_map_lookup, sphere_map_solid_angles,
+    latlong_node_directions, latlong_solid_angles, paraboloid_coords, paraboloid_direction, paraboloid_lookup,
+    paraboloid_solid_angles, sphere_map_coords, sphere_map_direction, sphere_map_lookup, sphere_map_solid_angles,
 )
 from shadelab.schema import String
 
 __all__ = ["PARAMETERIZATIONS", "ALIASES", "PARAMETERIZATION", "canonical", "Kernel", "Source", "phong_kernel", "cosine_kernel", "texel_directions",
-           "texel_count", "resolution_for_texels", "texel_angle", "auto_supersample", "solid_angles", "lookup", "resample", "make_source",
+           "texel_count", "resolution_for_texels", "texel_angle", "auto_supersample", "solid_angles", "lookup", "lookup_slices", "resample", "make_source",
            "prefilter", "prefilter_map", "prefilter_bruteforce"]
 
 F64 = torch.float64
@@ -186,6 +189,47 @@ def lookup(param: str, image: torch.Tensor, dirs: torch.Tensor) -> torch.Tensor:
     if param == "sphere":
         return sphere_map_lookup(image, dirs)
     return paraboloid_lookup(image, dirs)
+
+
+def lookup_slices(param: str, image: torch.Tensor, dirs: torch.Tensor, x: torch.Tensor,
+                  channels: int = 3) -> torch.Tensor:
+    """A stack of K world-frame maps stored side by side in the channel axis (``image``: the
+    :func:`texel_directions` shape plus ``[K * channels]``, slice k in channels ``k*C .. k*C + C``),
+    read bilinearly at ``dirs`` ``[N, 3]`` (world) and linearly between slices at the fractional slice
+    coordinates ``x`` ``[N]`` in [0, K - 1]: ``[N, channels]`` in ``x``'s dtype.
+
+    Equal to ``techniques._envfit.lerp_nodes(lookup(param, image, dirs).reshape(N, K, C), x)`` (the
+    same float64 bilinear filter per slice, cast to the image's dtype, then the same lerp in ``x``'s
+    dtype) but gathers only the two slices each point reads (8 taps of C channels instead of 4 of
+    K * C): the 3D texture lookup of Kautz et al.'s (t, v.t) maps (§7.3.6) and of the isotropic
+    reflectance maps (§7.3.4). The lat-long layout falls back to the full lookup."""
+    param = _check_param(param)
+    n = dirs.shape[0]
+    k = image.shape[-1] // channels
+    i0 = torch.floor(x).long().clamp(0, max(k - 2, 0))
+    t = (x - i0).clamp(0.0, 1.0)[:, None]
+    i1 = (i0 + 1).clamp(max=k - 1)
+    if param == "latlong":
+        v = lookup(param, image, dirs).to(x.dtype).reshape(n, k, channels)
+        ar = torch.arange(n)
+        return v[ar, i0] * (1 - t) + v[ar, i1] * t
+    if param == "cube":
+        layer, st = cube_coords(dirs)
+        images = image
+    elif param == "sphere":
+        st = sphere_map_coords(dirs)
+        layer, images = torch.zeros(st.shape[:-1], dtype=torch.long), image[None]
+    else:
+        layer, st = paraboloid_coords(dirs)
+        images = image
+    r = images.shape[1]
+    images = images.reshape(*images.shape[:3], k, channels)                   # [L, R, R, K, C]
+    st = st.to(F64)
+    cx, cy = texel_coordinate(st[..., 0], r), texel_coordinate(st[..., 1], r)
+
+    def read(i):
+        return sample_2d(images, cx, cy, layer=layer.long(), channel=i).to(image.dtype).to(x.dtype)
+    return read(i0) * (1 - t) + read(i1) * t
 
 
 def _latlong_resample(env: EnvMap, width: int, height: int, sub: int) -> torch.Tensor:
@@ -357,9 +401,12 @@ def _reachable(src, d: torch.Tensor, alpha: float) -> torch.Tensor | None:
     return torch.nonzero(src.dirs @ c >= math.cos(reach)).squeeze(1)
 
 
-def _bins(out_dirs: torch.Tensor, per_bin: int) -> list[torch.Tensor]:
-    """Spatially coherent groups of output indices: cells of a coarse cube of side G."""
-    m = out_dirs.shape[0]
+def _bins(out_dirs: torch.Tensor, per_bin: int, total: int | None = None) -> list[torch.Tensor]:
+    """Spatially coherent groups of the indices of ``out_dirs`` ``[M, 3]``: the cells of a coarse cube
+    of side G laid over ``total`` outputs (default M; ``per_bin`` a cell on average), at most
+    ``4 per_bin`` a group. A subset of the outputs (e.g. the canonical ones under a symmetry) passes the
+    whole map's ``total`` to be binned as finely as the whole."""
+    m = out_dirs.shape[0] if total is None else int(total)
     g = max(1, int(round(math.sqrt(m / (6.0 * per_bin)))))
     face, st = cube_coords(out_dirs)
     cell = (face * g + (st[:, 1] * g).long().clamp(0, g - 1)) * g + (st[:, 0] * g).long().clamp(0, g - 1)

@@ -378,20 +378,26 @@ def inverse_from_table(inv4: torch.Tensor) -> torch.Tensor:
 def clip_to_horizon(p: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """The polygon ``p`` ``[N, V, 3]`` (any lengths, cyclic order) clipped to z >= 0 (Sutherland-Hodgman
     against the plane z = 0 through the origin): (vertices ``[N, 2V, 3]`` compacted to the front, in
-    order, and their count ``[N]``: 0 to V + 1)."""
+    order, zeros after them, and their count ``[N]``: 0 to V + 1).
+
+    The compaction writes each kept candidate to its rank among the kept ones (one ``index_put`` of
+    rows, no per-row sort or ``[N, 2V, 3]`` gather)."""
     n, nv, _ = p.shape
     q = torch.roll(p, -1, dims=1)
     zp, zq = p[..., 2], q[..., 2]
     keep = zp >= 0
-    cross = (zp >= 0) != (zq >= 0)
+    cross = keep != (zq >= 0)
     t = zp / torch.where(cross, zp - zq, torch.ones_like(zp))
     hit = p + t[..., None] * (q - p)
     hit = torch.cat([hit[..., :2], torch.zeros_like(hit[..., 2:])], dim=-1)     # exactly on the horizon
-    cand = torch.stack([p, hit], dim=2).reshape(n, 2 * nv, 3)
-    valid = torch.stack([keep, cross], dim=2).reshape(n, 2 * nv)
-    order = torch.sort((~valid).to(torch.int8), dim=1, stable=True).indices
-    cand = cand.gather(1, order[..., None].expand(-1, -1, 3))
-    return cand, valid.sum(1)
+    m = 2 * nv
+    cand = torch.stack([p, hit], dim=2).reshape(n, m, 3)
+    valid = torch.stack([keep, cross], dim=2).reshape(n, m)
+    slot = torch.where(valid, valid.cumsum(1) - 1, m)                           # the rejected: a spare column
+    flat = (torch.arange(n)[:, None] * (m + 1) + slot).reshape(-1)
+    out = cand.new_zeros(n * (m + 1), 3)
+    out[flat] = cand.reshape(-1, 3)
+    return out.reshape(n, m + 1, 3)[:, :m], valid.sum(1)
 
 
 def polygon_form_factor(p: torch.Tensor) -> torch.Tensor:
@@ -399,18 +405,21 @@ def polygon_form_factor(p: torch.Tensor) -> torch.Tensor:
     the vertices ``p`` ``[N, V, 3]`` (the frame's z the normal; any lengths), after clipping to the
     upper hemisphere: |sum_edges acos(p_i . p_j) normalize(p_i x p_j) . z| / (2 pi) (Lambert's edge sum,
     the angle as atan2(|p_i x p_j|, p_i . p_j)). The absolute value makes it two-sided: the caller
-    decides which side emits. 0 for a polygon wholly below the horizon."""
+    decides which side emits. 0 for a polygon wholly below the horizon. Component-wise (no
+    ``[N, 2V, 3]`` cross-product or gather temporaries beyond the clipped vertices)."""
     cand, count = clip_to_horizon(p)
     tiny = torch.finfo(p.dtype).tiny
     unit = cand / cand.norm(dim=-1, keepdim=True).clamp_min(tiny)
     m = unit.shape[1]
     j = torch.arange(m)
-    nxt = torch.where(j[None] + 1 < count[:, None], j[None] + 1, torch.zeros_like(j[None]))
-    b = unit.gather(1, nxt[..., None].expand(-1, -1, 3))
-    c = torch.linalg.cross(unit, b, dim=-1)
-    s = c.norm(dim=-1)
-    theta = torch.atan2(s, (unit * b).sum(-1))
-    term = theta * c[..., 2] / s.clamp_min(tiny)
+    closing = (j[None] + 1 >= count[:, None])[..., None]                      # the edge back to vertex 0
+    b = torch.where(closing, unit[:, :1], torch.roll(unit, -1, dims=1))
+    ax, ay, az = unit.unbind(-1)
+    bx, by, bz = b.unbind(-1)
+    cx, cy, cz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+    s = torch.sqrt(cx * cx + cy * cy + cz * cz)
+    theta = torch.atan2(s, ax * bx + ay * by + az * bz)
+    term = theta * cz / s.clamp_min(tiny)
     term = torch.where((j[None] < count[:, None]) & (s > 0), term, torch.zeros_like(term))
     total = term.sum(1).abs() / (2.0 * math.pi)
     return torch.where(count >= 3, total, torch.zeros_like(total))

@@ -25,7 +25,9 @@ Choices:
   interpolation between slices; each slice is a map in ``parameterization`` (default ``paraboloid``,
   the parabolic maps of [39]) at ``resolution``, read bilinearly.
 * The lookup uses the G-buffer tangent after the hemisphere rule's Gram-Schmidt against the shading
-  normal (:func:`techniques.common.pixel_frame`), the same t the reference's BRDF uses.
+  normal (:func:`techniques.common.pixel_frame`), the same t the reference's BRDF uses. It reads only
+  the two slices about each pixel's v.t (:func:`techniques._envspec.lookup_slices`: 8 taps of 3
+  channels, not 4 of 3 (R + 1)), in fixed-size blocks of pixels (:mod:`techniques._chunk`).
 * One set of maps per object (its exponent; k_s, k_d multiply at shading); homogeneous ``banks``
   materials only; one environment light and no other light. The precompute reads materials and
   lights. Figure 11: certain anisotropic (this one model), no self-shadowing.
@@ -44,8 +46,9 @@ from shadelab.schema import Integer
 
 from . import _envfit as EF
 from . import _envspec as PF
+from ._chunk import block_size, chunked
 from .common import environment_of, environment_reason, models_of, pixel_frame
-from .registry import Technique, param, register
+from .registry import FRAME_CHANNELS, Technique, param, register
 
 F64 = torch.float64
 
@@ -112,7 +115,7 @@ class BanksEnv(Technique):
     Params = Params
     knob = "resolution"
     reads = frozenset({"materials", "lights"})
-    needs = ("geometric_normal", "shading_normal", "tangent", "view")
+    needs = FRAME_CHANNELS
     probes = ("banks_torus_studio",)
     unsupported = ("banks_torus", "glossy_teapot_sky", "lambert_sphere_studio_point")
     extremes = ({"resolution": 4, "parameterization": "latlong"}, {"resolution": 4, "parameterization": "cube"},
@@ -162,10 +165,13 @@ class BanksEnv(Technique):
         out = torch.zeros(px.count, 3, dtype=dtype)
         for k, sel in px.objects():
             st = state["objects"][str(k)]
-            m = int(sel.sum())
-            M = PF.lookup(param, st["M"], t[sel]).to(dtype).reshape(m, -1, 3)
-            spec = EF.lerp_nodes(M, x[sel])
-            D = PF.lookup(param, st["D"], t[sel]).to(dtype)
-            out[sel] = st["ks"].to(dtype) * st["cN"] * spec + st["kd"].to(dtype) / math.pi * D
+            ks, kd = st["ks"].to(dtype) * st["cN"], st["kd"].to(dtype) / math.pi
+            idx = sel.nonzero().squeeze(1)
+            for s in chunked(idx.numel(), block_size()):
+                ii = idx[s]
+                ti = t[ii]
+                spec = PF.lookup_slices(param, st["M"], ti, x[ii])             # the (t, v.t) 3D map, 2 slices
+                D = PF.lookup(param, st["D"], ti).to(dtype)
+                out[ii] = ks * spec + kd * D
         out = torch.where(front_facing(px.geometric_normal, v)[:, None], out, torch.zeros_like(out))
         return px.scatter(out)

@@ -48,6 +48,7 @@ import torch
 from shadelab.schema import Integer, OneOf, String, Vector
 
 from . import _envview as ev
+from ._chunk import block_size, chunked
 from .common import distinct_materials, environment_of, pixel_frame
 from .registry import param, register
 
@@ -144,6 +145,9 @@ class CabralRSIBR(ev.ViewDependentEnvMap):
         facing = (px.geometric_normal.to(F64) * px.view.to(F64)).sum(-1) > 0
         out = torch.zeros(px.count, 3, dtype=F64)
         for k, sel in px.objects():
-            out[sel] = lookup_4d(state["maps"][k], state, v[sel], n[sel], self.params.warp)
+            idx = sel.nonzero().squeeze(1)
+            for s in chunked(idx.numel(), block_size()):         # float64 [n, 3, 3] frames per view
+                ii = idx[s]
+                out[ii] = lookup_4d(state["maps"][k], state, v[ii], n[ii], self.params.warp)
         out = torch.where(facing[:, None], out, 0.0)
         return px.scatter(out.to(dtype))

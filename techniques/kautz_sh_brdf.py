@@ -54,6 +54,7 @@ from shadelab.lighting.sh import sh_project_envmap
 from shadelab.schema import Integer
 
 from . import _shbrdf as SB
+from ._chunk import block_size, chunked
 from .common import (
     delta_lights,
     direct_delta,
@@ -62,7 +63,9 @@ from .common import (
     object_groups,
     pixel_frame,
 )
-from .registry import Technique, param, register
+from .registry import SHADING_CHANNELS, Technique, param, register
+
+
 
 @dataclass(frozen=True)
 class Params:
@@ -79,8 +82,7 @@ class KautzShBrdf(Technique):
     Params = Params
     knob = "bands"
     reads = frozenset({"materials"})
-    react_reads = frozenset({"lights"})
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+    needs = SHADING_CHANNELS
     probes = ("glossy_teapot_sky", "ward_sphere_sky", "banks_torus_studio", "lafortune_aniso_studio",
               "phong_sphere_studio", "textured_lambert_sphere_studio", "lambert_sphere_studio_point",
               "kautz_sh_brdf_textured_ward_torus_studio")
@@ -114,15 +116,25 @@ class KautzShBrdf(Technique):
         dtype = gbuffer.dtype
         frame = pixel_frame(px)
         wo = frame.to_local(px.view.to(dtype))
-        light_local = SB.rotate_lighting(SB.frame_rotation(frame).to(dtype), state["light"])    # Eq. 47
+        rot = SB.frame_rotation(frame).to(dtype)                                              # [N, 3, 3]
+        light = state["light"].to(dtype)
+        n2 = light.shape[0]
+        # per pixel: the rotation blocks (sum of (2l+1)^2 floats), the rotated lighting and c(v), n^2 x 3 each
+        per_pixel = max(1, (sum((2 * l + 1) ** 2 for l in range(state["bands"])) * 2 + 6 * n2) // 192)
+        block = block_size(per_pixel=per_pixel)
         out = torch.zeros(px.count, 3, dtype=dtype)
         index = state["material_index"]
         for sel, _model, P in object_groups(scene, px, dtype):
-            i = index[int(px.instance[sel][0])]
-            c = SB.lookup_coefficients(state[f"base_{i}"], wo[sel])
-            for p in state[f"linear_{i}"]:
-                c = c + P[p].to(dtype)[:, None, :] * SB.lookup_coefficients(state[f"unit_{i}_{p}"], wo[sel])
-            out[sel] = SB.dot(light_local[sel], c)                                                # Eq. 48
+            idx = sel.nonzero().squeeze(1)
+            i = index[int(px.instance[idx[0]])]
+            base = state[f"base_{i}"].to(dtype)
+            units = [(P[p].to(dtype), state[f"unit_{i}_{p}"].to(dtype)) for p in state[f"linear_{i}"]]
+            for s in chunked(idx.numel(), block):
+                ii = idx[s]
+                c = SB.lookup_coefficients(base, wo[ii])
+                for value, unit in units:
+                    c = c + value[s][:, None, :] * SB.lookup_coefficients(unit, wo[ii])
+                out[ii] = SB.dot(SB.rotate_lighting(rot[ii], light), c)                         # Eq. 47-48
         out = torch.where(front_facing(px.geometric_normal, px.view)[:, None], out, torch.zeros((), dtype=dtype))
         if delta_lights(scene):
             out = out + direct_delta(gbuffer, scene).to(dtype)

@@ -56,9 +56,10 @@ from shadelab.lighting.lights import PointLight, RectLight, scene_lights
 from shadelab.schema import Integer, String
 
 from . import _ltc
+from ._chunk import block_size, chunked
 from .common import (DELTA_LIGHT_TYPES, delta_lights, direct_delta, model_reason,
                      object_groups, pixel_frame)
-from .registry import Technique, param, register
+from .registry import SHADING_CHANNELS, Technique, param, register
 
 __all__ = ["LtcArea", "Params", "VARIANTS", "POINT_INTENSITY", "point_intensity", "rect_lights"]
 
@@ -120,8 +121,7 @@ class LtcArea(Technique):
                               "dynamic_objects"})
     Params = Params
     knob = "lut_resolution"
-    reads = frozenset()
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+    needs = SHADING_CHANNELS
     probes = ("ggx_sphere_rect", "rect_ground")
     unsupported = ("ggx_sphere_studio", "blinn_phong_teapot")
     extremes = ({"lut_resolution": 8}, {"lut_resolution": 2}, {"lut_resolution": 8, "variant": "point"})
@@ -159,35 +159,54 @@ class LtcArea(Technique):
     # --------------------------------------------------------------------------------------- kernels
 
     def _ltc(self, px, scene, state, dtype) -> torch.Tensor:
+        """``[N, 3]``: the LTC integral of every rect light at the foreground pixels (world frame), in
+        blocks of a quarter of :data:`techniques._chunk.DEFAULT_BLOCK` pixels (:func:`techniques._chunk.chunked`), so that the ``[n, 8, 3]``
+        clipped polygons of one block are the largest temporaries."""
         frame = pixel_frame(px)
-        n = frame.n
         view = px.view.to(dtype)
-        cos_v = (view * n).sum(-1)
-        t1 = view - cos_v[:, None] * n
-        length = t1.norm(dim=-1, keepdim=True)
-        # at normal incidence the lobe is isotropic about n: any tangent serves (the frame's own)
-        t1 = torch.where(length > 1e-6, t1 / length.clamp_min(torch.finfo(dtype).tiny), frame.t)
-        t2 = torch.linalg.cross(n, t1, dim=-1)
-        basis = torch.stack([t1, t2, n], dim=1)                                       # [N, 3 (rows), 3]
         kd, ks, f0, alpha, _ = _materials(scene, px, dtype)
-        spec_on = (ks > 0).any(-1)
-        look = _ltc.lookup({k: state[k] for k in ("inv", "magnitude", "fresnel")},
-                           cos_v.clamp(0.0, 1.0), alpha)
-        minv = _ltc.inverse_from_table(look["inv"])                                    # [N, 3, 3]
-        scale = f0 * look["magnitude"][:, None] + (1.0 - f0) * look["fresnel"][:, None]
         visible = front_facing(px.geometric_normal, px.view)
         x = px.position.to(dtype)
+        table = {k: state[k] for k in ("inv", "magnitude", "fresnel")}
+        lights = [(torch.stack([c, c + u, c + u + v, c + v]), c, light.normal.to(dtype), light.radiance.to(dtype))
+                  for light in rect_lights(scene)
+                  for c, u, v in [tuple(t.to(dtype) for t in (light.corner, light.u, light.v))]]
         out = torch.zeros(px.count, 3, dtype=dtype)
-        for light in rect_lights(scene):
-            c, u, v = (t.to(dtype) for t in (light.corner, light.u, light.v))
-            corners = torch.stack([c, c + u, c + u + v, c + v])                        # [4, 3]
-            rel = corners[None] - x[:, None]                                           # [N, 4, 3]
-            local = torch.einsum("nij,nvj->nvi", basis, rel)
-            front = ((x - c) * light.normal.to(dtype)).sum(-1) > 0
-            diffuse = _ltc.polygon_form_factor(local)
-            spec = _ltc.polygon_form_factor(torch.einsum("nij,nvj->nvi", minv, local))
+        for s in chunked(px.count, block_size(per_pixel=4)):     # ~10 [n, 8, 3] temporaries alive
+            out[s] = _ltc_block(frame.n[s].to(dtype), frame.t[s].to(dtype), view[s], x[s], visible[s],
+                                kd[s], ks[s], f0[s], alpha[s], table, lights)
+        return out
+
+
+def _ltc_block(n, t, view, x, visible, kd, ks, f0, alpha, table, lights) -> torch.Tensor:
+    """One block of :meth:`LtcArea._ltc`: ``[n, 3]`` from the hemisphere rule's normal and tangent, the
+    view, the position ``[n, 3]`` (world), the eye test ``[n]``, the materials ``[n, 3]`` / ``[n]``, the
+    LTC table and the lights ``(corners [4, 3], corner, normal, radiance)`` (world)."""
+    dtype = view.dtype
+    cos_v = (view * n).sum(-1)
+    t1 = view - cos_v[:, None] * n
+    length = t1.norm(dim=-1, keepdim=True)
+    # at normal incidence the lobe is isotropic about n: any tangent serves (the frame's own)
+    t1 = torch.where(length > 1e-6, t1 / length.clamp_min(torch.finfo(dtype).tiny), t)
+    t2 = torch.linalg.cross(n, t1, dim=-1)
+    basis = torch.stack([t1, t2, n], dim=1)                                           # [n, 3 (rows), 3]
+    spec_on = (ks > 0).any(-1)
+    any_spec = bool(spec_on.any())
+    look = _ltc.lookup(table, cos_v.clamp(0.0, 1.0), alpha)
+    minv = _ltc.inverse_from_table(look["inv"])                                        # [n, 3, 3]
+    scale = f0 * look["magnitude"][:, None] + (1.0 - f0) * look["fresnel"][:, None]
+    out = torch.zeros_like(view)
+    for corners, c, normal, radiance in lights:
+        rel = corners[None] - x[:, None]                                               # [n, 4, 3]
+        local = torch.bmm(rel, basis.transpose(1, 2))                                  # basis @ rel, per vertex
+        front = ((x - c) * normal).sum(-1) > 0
+        diffuse = _ltc.polygon_form_factor(local)
+        if any_spec:
+            spec = _ltc.polygon_form_factor(torch.bmm(local, minv.transpose(1, 2)))
             spec = torch.where(spec_on, spec, torch.zeros_like(spec))
             value = kd * diffuse[:, None] + ks * scale * spec[:, None]
-            lit = front & visible
-            out = out + torch.where(lit[:, None], value * light.radiance.to(dtype), torch.zeros((), dtype=dtype))
-        return out
+        else:                                   # k_s = 0 everywhere in the block: the same sum, spec = 0
+            value = kd * diffuse[:, None] + ks * scale * torch.zeros_like(diffuse)[:, None]
+        lit = front & visible
+        out = out + torch.where(lit[:, None], value * radiance, torch.zeros((), dtype=dtype))
+    return out

@@ -48,9 +48,10 @@ from shadelab.schema import Integer
 
 from . import _envphong as EL
 from . import _envspec as PF
+from ._chunk import block_size, chunked
 from .common import (delta_lights, direct_delta, environment_of, environment_reason, models_of, object_groups,
                      pixel_frame)
-from .registry import Technique, param, register
+from .registry import SHADING_CHANNELS, Technique, param, register
 
 _LOG_MAX = 40.0          # the lafortune model caps s^n (a.l)^n at e^40; the same cap here
 
@@ -82,7 +83,7 @@ class McAllisterLafortuneEnv(Technique):
     Params = Params
     knob = "levels"
     reads = frozenset({"materials", "lights"})
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view", "uv")
+    needs = SHADING_CHANNELS + ("uv",)
     probes = ("lafortune_aniso_studio", "textured_lambert_sphere_studio")
     unsupported = ("phong_spheres_sky", "diffuse_corner")
     extremes = ({"levels": 1, "resolution": 2}, {"levels": 1, "resolution": 2, "parameterization": "latlong"},
@@ -131,36 +132,49 @@ class McAllisterLafortuneEnv(Technique):
         levels = state["levels"].to(dtype)
         K = int(levels.numel())
         log_lv = torch.log(levels) if K else None
+        glossy = state["glossy"].to(dtype) if K else None
         for sel, model, P in object_groups(scene, px, dtype):
-            acc = P["kd"] * (irr[sel] / math.pi)
-            if model.key == "lafortune" and K:
-                rho, c, ex = P["lobes_rho"], P["lobes_c"], P["lobes_n"]
-                ex = ex[..., 0] if ex.dim() == 3 else ex                               # [n, L]
-                n_pix, L = ex.shape
-                u = c * wo[sel][:, None, :]                                            # [n, L, 3]
-                s = u.norm(dim=-1)
-                tiny = torch.finfo(dtype).tiny
-                a = u / s.clamp_min(tiny)[..., None]
-                fr = frame.subset(sel)
-                a_w = (a[..., 0:1] * fr.t[:, None] + a[..., 1:2] * fr.b[:, None] + a[..., 2:3] * fr.n[:, None])
-                maps = EL.lookup(param, state["glossy"], a_w.reshape(-1, 3), dtype).reshape(n_pix, L, K, 3)
-                if K == 1:
-                    q = maps[:, :, 0]
-                else:
-                    t = (torch.log(ex.clamp_min(tiny)) - log_lv[0]) / (log_lv[-1] - log_lv[0]) * (K - 1)
-                    t = t.clamp(0.0, K - 1.0)
-                    i0 = torch.floor(t).long().clamp(max=K - 2)
-                    w = (t - i0.to(dtype))[..., None]
-                    g0 = torch.gather(maps, 2, i0[..., None, None].expand(n_pix, L, 1, 3))[:, :, 0]
-                    g1 = torch.gather(maps, 2, (i0 + 1)[..., None, None].expand(n_pix, L, 1, 3))[:, :, 0]
-                    q = (1 - w) * g0 + w * g1
-                scale = torch.exp((ex * torch.log(s.clamp_min(tiny))).clamp(max=_LOG_MAX))
-                scale = torch.where(s > 0, scale, torch.zeros_like(scale))
-                cos_out = a[..., 2].clamp(min=0.0)                                     # (n . a_i)
-                lobe = (scale * cos_out * (2.0 * math.pi) / (ex + 1.0))[..., None] * q * rho
-                acc = acc + lobe.sum(dim=1)
-            out[sel] = acc
+            idx = sel.nonzero().squeeze(1)
+            lobed = model.key == "lafortune" and K
+            L = P["lobes_n"].shape[1] if lobed else 0
+            for s in chunked(idx.numel(), block_size(per_pixel=max(1, L))):
+                ii = idx[s]
+                acc = P["kd"][s] * (irr[ii] / math.pi)
+                if lobed:
+                    acc = acc + _lobes(param, glossy, log_lv, wo[ii], frame.t[ii], frame.b[ii], frame.n[ii],
+                                       P["lobes_rho"][s], P["lobes_c"][s], P["lobes_n"][s])
+                out[ii] = acc
         out = torch.where(front_facing(px.geometric_normal, v)[:, None], out, torch.zeros_like(out))
         if delta_lights(scene):
             out = out + direct_delta(gbuffer, scene).to(dtype)
         return px.scatter(out)
+
+
+def _lobes(param: str, glossy: torch.Tensor, log_lv: torch.Tensor, wo: torch.Tensor, t: torch.Tensor,
+           b: torch.Tensor, n: torch.Tensor, rho: torch.Tensor, c: torch.Tensor, ex: torch.Tensor) -> torch.Tensor:
+    """The Lafortune lobes of one block of ``m`` pixels: ``[m, 3]`` = sum over lobes of
+    |C_i wo|^(n_i) (2 pi / (n_i + 1)) (n . a_i) rho_i G(a_i; n_i), G the prefiltered glossy maps
+    (``glossy`` ``[*map, 3 K]``, levels ``log_lv`` ``[K]``) read at the world lobe axis a_i and
+    interpolated in log n between the two levels about n_i (:func:`techniques._envspec.lookup_slices`:
+    only those two levels are read). ``wo``, ``t``, ``b``, ``n`` ``[m, 3]`` (local view; world frame),
+    ``rho``, ``c`` ``[m, L, 3]``, ``ex`` ``[m, L, 1]`` or ``[m, L]``."""
+    dtype = wo.dtype
+    K = int(log_lv.numel())
+    ex = ex[..., 0] if ex.dim() == 3 else ex                                       # [m, L]
+    n_pix, L = ex.shape
+    u = c * wo[:, None, :]                                                         # [m, L, 3]
+    s = u.norm(dim=-1)
+    tiny = torch.finfo(dtype).tiny
+    a = u / s.clamp_min(tiny)[..., None]
+    a_w = a[..., 0:1] * t[:, None] + a[..., 1:2] * b[:, None] + a[..., 2:3] * n[:, None]
+    if K == 1:
+        x = torch.zeros(n_pix * L, dtype=dtype)
+    else:
+        x = (torch.log(ex.clamp_min(tiny)) - log_lv[0]) / (log_lv[-1] - log_lv[0]) * (K - 1)
+        x = x.clamp(0.0, K - 1.0).reshape(-1)
+    q = PF.lookup_slices(param, glossy, a_w.reshape(-1, 3), x).reshape(n_pix, L, 3)
+    scale = torch.exp((ex * torch.log(s.clamp_min(tiny))).clamp(max=_LOG_MAX))
+    scale = torch.where(s > 0, scale, torch.zeros_like(scale))
+    cos_out = a[..., 2].clamp(min=0.0)                                             # (n . a_i)
+    lobe = (scale * cos_out * (2.0 * math.pi) / (ex + 1.0))[..., None] * q * rho
+    return lobe.sum(dim=1)

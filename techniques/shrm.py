@@ -34,7 +34,10 @@ module computes that expansion exactly for the SH-truncated lighting, in four st
 * Shading (``shade``): per foreground pixel, n the hemisphere rule's frame normal, v the pixel's own
   view (not a distant viewer: per pixel, exact for a local viewer, and equal to the per-frame 2D map
   that a distant viewer would tabulate), ``r = reflect(v, n)``, ``sum_ij B_ij y_i(v) Y_j(r)``; plus the
-  scene's point and directional lights exactly (techniques.common.direct_delta, unshadowed).
+  scene's point and directional lights exactly (techniques.common.direct_delta, unshadowed). The sum
+  is contracted as ``y(v) . [Y(r) B]`` in fixed-size blocks of pixels (:mod:`techniques._chunk`), so
+  the ``[block, J^2]`` SH of r bound the kernel's memory (issue 14: 1024^2, B = 1, 5.4 GB and 50 s
+  with the ``[N, P^2, J^2]`` product, 0.8 GB and 2.5 s blocked, loaded machine).
 
 What it computes, exactly (to the quadrature of rho and rounding): the view-SH projection, bands <
 ``bands``, over the whole sphere of views about r (every view once: theta' from 0 to pi covers
@@ -86,6 +89,7 @@ from shadelab.lighting.sh import (
 )
 from shadelab.schema import Integer
 
+from ._chunk import block_size, chunked
 from .common import (
     delta_lights,
     direct_delta,
@@ -94,7 +98,7 @@ from .common import (
     environment_reason,
     pixel_frame,
 )
-from .registry import Technique, param, register
+from .registry import SHADING_CHANNELS, Technique, param, register
 
 F64 = torch.float64
 #: Gauss-Legendre nodes in cos(theta') (theta' = angle(r, v)) of the view projection of rho.
@@ -281,14 +285,27 @@ def convert(light: torch.Tensor, rho: torch.Tensor, grid: dict) -> torch.Tensor:
     return torch.einsum("tf,tfj,tfic->ijc", grid["weights"], grid["Y"], B_w)
 
 
-def evaluate(B: torch.Tensor, view: torch.Tensor, reflected: torch.Tensor) -> torch.Tensor:
+def evaluate(B: torch.Tensor, view: torch.Tensor, reflected: torch.Tensor, block: int | None = None) -> torch.Tensor:
     """``sum_ij B_ij y_i(v) Y_j(r)``: ``[N, 3]`` from the SHRM ``[P^2, J^2, 3]`` and world-frame ``view``
-    and ``reflected`` ``[N, 3]`` (in their dtype)."""
+    and ``reflected`` ``[N, 3]`` (in their dtype).
+
+    Contracted as ``sum_i y_i(v) [Y(r) B]_ic``: one ``[n, J^2] @ [J^2, P^2 * 3]`` product per block of
+    ``n`` pixels (:func:`techniques._chunk.chunked`; ``block`` None: :func:`techniques._chunk.block_size`'s default), so the
+    ``[n, J^2]`` SH of r is the largest temporary and no ``[N, P^2, J^2]`` product is ever formed."""
     P = round(math.sqrt(B.shape[0]))
     J = round(math.sqrt(B.shape[1]))
-    yv = sh_eval(view, P)
-    yr = sh_eval(reflected, J)
-    return torch.einsum("ni,nj,ijc->nc", yv, yr, B.to(view.dtype))
+    Bm = B.to(view.dtype).permute(1, 0, 2).reshape(J * J, P * P * 3)              # [J^2, P^2 * 3]
+    out = torch.empty(view.shape[0], 3, dtype=view.dtype)
+    for s in chunked(view.shape[0], block_size(block, per_pixel=_per_pixel(J))):
+        t = (sh_eval(reflected[s], J) @ Bm).reshape(-1, P * P, 3)                 # [n, P^2, 3]
+        out[s] = torch.bmm(sh_eval(view[s], P).unsqueeze(1), t).squeeze(1)
+    return out
+
+
+def _per_pixel(J: int) -> int:
+    """Rows of :data:`techniques._chunk.DEFAULT_BLOCK`'s ``[64, 3]`` unit a pixel's SH temporaries fill:
+    about 4 x J^2 floats (the ``[n, J^2]`` SH and :func:`shadelab.lighting.sh.sh_eval`'s own)."""
+    return max(1, (4 * J * J) // 192)
 
 
 # ----------------------------------------------------------------------------------- technique
@@ -302,8 +319,7 @@ class SHRM(Technique):
     Params = Params
     knob = "bands"
     reads = frozenset({"materials"})
-    react_reads = frozenset({"lights"})
-    needs = ("position", "geometric_normal", "shading_normal", "tangent", "view")
+    needs = SHADING_CHANNELS
     probes = ("phong_spheres_sky", "phong_sphere_studio", "glossy_teapot_sky", "lambert_sphere_studio_point")
     unsupported = ("ward_sphere_sky", "mirror_sphere_sky", "phong_textured_exponent_sky", "banks_torus_studio",
                    "blinn_phong_teapot")
@@ -353,7 +369,8 @@ class SHRM(Technique):
         out = torch.zeros(px.count, 3, dtype=dtype)
         for k, sel in px.objects():
             B = state["shrm"][int(state["material_of"][k])]
-            out[sel] = evaluate(B, v[sel], r[sel])
+            idx = sel.nonzero().squeeze(1)
+            out[idx] = evaluate(B, v[idx], r[idx])
         ok = front_facing(px.geometric_normal, px.view)
         out = torch.where(ok[:, None], out, torch.zeros((), dtype=dtype))
         if delta_lights(scene):

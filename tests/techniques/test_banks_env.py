@@ -152,3 +152,26 @@ def test_anisotropy_follows_the_g_buffer_tangent():
     e_own = _rel(img, (own["front"] + own["behind"]).float())
     e_turned = _rel(img, (turned["front"] + turned["behind"]).float())
     assert e_own < 0.005 and e_turned > 20 * e_own, (e_own, e_turned)   # measured 1.5e-3 and 2.31
+
+
+# ------------------------------------------------------------------------------ blocks (issue 14)
+
+@pytest.mark.parametrize("param", ["latlong", "cube", "sphere", "paraboloid"])
+def test_two_slice_lookup_equals_the_full_lookup_and_lerp(param):
+    """:func:`techniques._envspec.lookup_slices` (8 taps of the two slices a point reads) against the
+    full bilinear lookup of all K slices followed by :func:`techniques._envfit.lerp_nodes`: the same
+    float64 filter and float32 lerp, so equal to rounding, at slice coordinates from 0 to K - 1
+    inclusive (both ends) and at random world directions."""
+    from techniques import _envspec as PF
+
+    g = torch.Generator().manual_seed(5)
+    K = 5
+    shape = PF.texel_directions(param, 6).shape[:-1]
+    image = torch.rand(*shape, K * 3, generator=g)
+    dirs = torch.randn(300, 3, generator=g)
+    x = torch.rand(300, generator=g) * (K - 1)
+    x[:3] = torch.tensor([0.0, K - 1.0, 2.0])
+    want = EF.lerp_nodes(PF.lookup(param, image, dirs).reshape(300, K, 3), x)
+    got = PF.lookup_slices(param, image, dirs, x)
+    assert got.dtype == torch.float32 and got.shape == (300, 3)
+    assert torch.allclose(got, want, rtol=1e-6, atol=1e-7), float((got - want).abs().max())

@@ -192,3 +192,6 @@ def test_shadowed_scene_shows_what_it_misses(root):
         tech = technique("cabral_rsibr", views=162, resolution=32, grid=(64, 32))
         errs.append(relmse_minus_noise(tech.shade(gb, s, tech.precompute(s)), ref, gb.mask))
     assert errs[1] > 3 * errs[0], errs
+
+
+# ------------------------------------------------------------------------------ blocks (issue 14)

@@ -276,3 +276,6 @@ def test_float32_and_float64_agree():
     b = tech.shade(sl.rasterize(scene, 40, 32, dtype=F64), scene, state)
     assert a.dtype == torch.float32 and b.dtype == F64
     torch.testing.assert_close(a.double(), b, rtol=1e-4, atol=1e-6 * float(b.abs().max()))
+
+
+# ------------------------------------------------------------------------------ blocks (issue 14)

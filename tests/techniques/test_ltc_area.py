@@ -375,3 +375,53 @@ def test_changing_the_light_keeps_the_precompute():
     b = sl.load_scene(_lambert_plane(moved))
     tech = technique("ltc_area")
     assert content_hash(tech.precompute_inputs(a)) == content_hash(tech.precompute_inputs(b))
+
+
+# ------------------------------------------------------------------------------ blocks (issue 14)
+
+def _sorted_clip_form_factor(p: torch.Tensor) -> torch.Tensor:
+    """The earlier formulation of :func:`techniques._ltc.polygon_form_factor` (a stable sort compacts the
+    clipped vertices, a gather finds each edge's end, ``linalg.cross``), kept as the oracle of the
+    component-wise one."""
+    n, nv, _ = p.shape
+    q = torch.roll(p, -1, dims=1)
+    zp, zq = p[..., 2], q[..., 2]
+    keep, cross = zp >= 0, (zp >= 0) != (zq >= 0)
+    t = zp / torch.where(cross, zp - zq, torch.ones_like(zp))
+    hit = p + t[..., None] * (q - p)
+    hit = torch.cat([hit[..., :2], torch.zeros_like(hit[..., 2:])], dim=-1)
+    cand = torch.stack([p, hit], dim=2).reshape(n, 2 * nv, 3)
+    valid = torch.stack([keep, cross], dim=2).reshape(n, 2 * nv)
+    order = torch.sort((~valid).to(torch.int8), dim=1, stable=True).indices
+    cand, count = cand.gather(1, order[..., None].expand(-1, -1, 3)), valid.sum(1)
+    tiny = torch.finfo(p.dtype).tiny
+    unit = cand / cand.norm(dim=-1, keepdim=True).clamp_min(tiny)
+    j = torch.arange(unit.shape[1])
+    nxt = torch.where(j[None] + 1 < count[:, None], j[None] + 1, torch.zeros_like(j[None]))
+    b = unit.gather(1, nxt[..., None].expand(-1, -1, 3))
+    c = torch.linalg.cross(unit, b, dim=-1)
+    s = c.norm(dim=-1)
+    term = torch.atan2(s, (unit * b).sum(-1)) * c[..., 2] / s.clamp_min(tiny)
+    term = torch.where((j[None] < count[:, None]) & (s > 0), term, torch.zeros_like(term))
+    total = term.sum(1).abs() / (2.0 * math.pi)
+    return torch.where(count >= 3, total, torch.zeros_like(total))
+
+
+def test_the_component_wise_form_factor_equals_the_sorted_clip():
+    """Random quadrilaterals straddling the horizon (every count of corners below it): the rank-scatter
+    compaction and component-wise edge sum equal the sort-and-gather form to rounding (the edge terms
+    are O(1), so an absolute 1e-13 in float64 and 1e-6 in float32), the clipped vertices lie above the
+    horizon, zeros after them."""
+    g = torch.Generator().manual_seed(14)
+    p = torch.randn(4000, 4, 3, generator=g, dtype=F64)
+    p[:7, :, 2] = -p[:7, :, 2].abs()                                   # wholly below: 0
+    for dtype, eps in ((F64, 1e-13), (torch.float32, 1e-6)):      # the edge terms are O(1): absolute eps
+        q = p.to(dtype)
+        got, want = _ltc.polygon_form_factor(q), _sorted_clip_form_factor(q)
+        assert torch.allclose(got, want, rtol=eps, atol=eps), float((got - want).abs().max())
+        assert (got[:7] == 0).all()
+    cand, count = _ltc.clip_to_horizon(p)
+    counts = set(count.tolist())
+    assert {0, 3, 4, 5} <= counts
+    k = torch.arange(cand.shape[1])[None] < count[:, None]
+    assert (cand[~k] == 0).all() and (cand[k][:, 2] >= 0).all()

@@ -229,3 +229,6 @@ def test_levels_never_worse_against_the_reference(gradient_scene):
     for (a, na), (b, _) in zip(errs, errs[1:]):
         assert b <= a + 2 * na
     assert errs[-1][0] < errs[0][0] / 2
+
+
+# ------------------------------------------------------------------------------ blocks (issue 14)

@@ -293,3 +293,21 @@ def test_float32_and_float64_agree(probes):
     b = tech.shade(sl.rasterize(scene, 40, 32, dtype=F64), scene, state)
     assert a.dtype == torch.float32 and b.dtype == F64
     assert torch.allclose(a.double(), b, rtol=1e-4, atol=1e-6 * float(b.abs().max()))
+
+
+# ------------------------------------------------------------------------------ blocks (issue 14)
+
+def test_evaluate_in_blocks_equals_the_triple_contraction():
+    """``evaluate`` (``[n, J^2] @ [J^2, P^2 * 3]`` per block, then the view SH) against the direct
+    ``einsum("ni,nj,ijc->nc")`` of Eq. 43, float64, random SHRM and directions, blocks of 5 pixels (a
+    ragged last block) and one block: equal to rounding."""
+    g = torch.Generator().manual_seed(3)
+    P, J = 3, 9
+    B = torch.randn(P * P, J * J, 3, generator=g, dtype=F64)
+    v = torch.nn.functional.normalize(torch.randn(203, 3, generator=g, dtype=F64), dim=-1)
+    r = torch.nn.functional.normalize(torch.randn(203, 3, generator=g, dtype=F64), dim=-1)
+    want = torch.einsum("ni,nj,ijc->nc", sh.sh_eval(v, P), sh.sh_eval(r, J), B)
+    for block in (5, 203, None):
+        got = S.evaluate(B, v, r, block=block)
+        assert torch.allclose(got, want, rtol=1e-12, atol=1e-12 * float(want.abs().max())), block
+    assert S.evaluate(B, v[:0], r[:0]).shape == (0, 3)
