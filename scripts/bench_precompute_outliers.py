@@ -28,6 +28,28 @@ The "after" 1,024-texel figures were taken at a lower load (8 to 16) than the "b
 which inflates CPU time less: the side-by-side rows (same load) are the 64- and 16-texel ones (4x).
 Fit errors (mean loss, lobes 1-3) before 0.0938155 0.0592638 0.0541251, after 0.0938154 0.0592633
 0.0541250.
+
+Second pass (goal 5's "a tenth"): old = the batched code above, new = the code as it is, side by side in
+one process (copies of the old functions), one thread, CPU seconds, machine load 13 to 25 (`uptime`;
+other engineers' tests: wall times were 3 to 7x the CPU times):
+
+==============================================  ======================  =====================
+what                                            old (CPU s)             new (CPU s)
+==============================================  ======================  =====================
+mcallister_sbrdf fit, lobes 3, 1,024 texels     43.6                    26.2
+mcallister_sbrdf fit, lobes 3, 64 texels        4.65                    1.7 / 2.0
+kautz_mccool_iso 3d R = 32 (both objects)       7.10 (17.3 wall)        2.11 (5.3 wall)
+kautz_mccool_iso 3d R = 64 (both objects)       43.5 (298.9 wall)       8.0 (59.9 wall)
+==============================================  ======================  =====================
+
+and this script on the new code (load 20 to 23): mcallister_sbrdf lobes 1 / 2 / 3, 3.6 / 10.3 / 21.6 s
+CPU (26.1 / 51.8 / 53.1 s wall); kautz_mccool_iso 3d R = 32 / 64, 1.8 / 6.1 s CPU (4.5 / 14.7 s wall).
+Against the issue's walls (146 s, 197 s) the 3D precompute is at 1/13 to 1/32 (wall at load 20 /
+CPU); the SBRDF fit at 1/7 (CPU), not yet the tenth. Results: the SBRDF fit takes the same steps
+(per-texel loss new / old in [1 - 3e-9, 1 + 4e-11] on 1,024 texels, lobes 1-3; fit errors unchanged:
+0.0938154 0.0592633 0.054125); the 3D maps' sums are now within 3.6e-7 of each map's largest value of
+a float64 sum of the same kernel rows at R = 32 (old: 1.3e-5 to 2.1e-5, its float32 node coordinate),
+so new and old differ by the old's error (2.1e-5 at R = 32, 5.0e-5 at R = 64).
 """
 
 from __future__ import annotations

@@ -130,7 +130,7 @@ def _solve_colours(A: torch.Tensor, g: torch.Tensor, w2: torch.Tensor, sweeps: i
     A ``[T, M, K]`` columns, g ``[T, K, 3]`` targets, w2 ``[T, K]`` weights -> (x ``[T, M, 3]``, loss ``[T]``
     = weighted squared residual over the weighted squared target); with ``system`` also the last
     active-set system of :func:`_nnls` and the residual A^T x - g ``[T, K, 3]``, from which
-    :func:`_evaluate` differentiates the solution.
+    :func:`_gauss_newton` differentiates the solution.
     """
     Aw = A * w2[:, None, :]
     G = Aw @ A.transpose(1, 2)                                                  # [T, M, M]
@@ -148,22 +148,26 @@ def _split(theta: torch.Tensor, L: int):
     return theta[:, :3 * L].reshape(-1, L, 3), theta[:, 3 * L:].clamp(*_LOGN)
 
 
-def _evaluate(theta, L, x, cos_i, diffuse, gt, w2, norm, jacobian: bool = False):
-    """The variable-projection fit at theta ``[T, 4L]``: colours ``[T, L + 1, 3]``, loss ``[T]`` and,
-    with ``jacobian``, the Gauss-Newton system of the weighted residual r = (A^T x - g) sqrt(w2) / norm
-    with the colours x re-solved: J^T J ``[T, 4L, 4L]`` and J^T r ``[T, 4L]``, from the analytic
-    Jacobian (the derivative of the non-negative least-squares solution on its active set,
-    G dx = -dA W e - A W dA^T x), never formed: J = sw Z^T C with Z = [dA rows; A] ``[T, 4L + M, K]``, so
-    J^T J = sum_c C_c^T (Z W Z^T) C_c / norm^2.
-
-    Lobe l's column is B_lk = (u_lk / u_max)^n cos(theta_i) with u_lk = c_l . x_k, so
-    dB/dc_j = n B (x_kj / u_lk - x_(k*)j / u_max) (k* the sample where u peaks) and dB/dlog n =
-    n log(u / u_max) B; a log exponent clamped at the top of _LOGN (or below its bottom) has derivative 0,
-    as a forward difference would see it.
-    """
+def _evaluate(theta, L, x, cos_i, diffuse, gt, w2):
+    """The variable-projection fit at theta ``[T, 4L]``: the colours ``[T, L + 1, 3]`` and loss ``[T]``
+    of the non-negative least-squares fit (:func:`_solve_colours`) of the columns [diffuse; lobes]
+    (:func:`_basis`) to the targets gt ``[T, K, 3]``."""
     T = theta.shape[0]
     c, logn = _split(theta, L)
-    K = x.shape[0]
+    return _solve_colours(torch.cat([diffuse.expand(T, 1, -1), _basis(c, logn, x, cos_i)[0]], 1), gt, w2)
+
+
+#: Texels fitted together: the batch's [T, 4L + L + 1, K] float64 temporaries stay in cache (one
+#: Gauss-Newton evaluation at lobes 3 took 2.2x the time per texel in batches of 256 as in batches of 64).
+FIT_CHUNK = 64
+
+
+def _columns(theta: torch.Tensor, L: int, x: torch.Tensor, cw: torch.Tensor) -> dict:
+    """The lobe columns at theta ``[T, 4L]`` (axes c, then log exponents; :func:`_split`)
+    for the local sample products x = wo * wi ``[K, 3]``, already multiplied by cw = cos(theta_i)
+    sqrt(w2) ``[T, K]``: ``Bs`` ``[T, L, K]`` = (u/u_max)^n cos(theta_i) sqrt(w2), and what the Jacobian
+    reuses (u, its peak sample k* and u_max, log(u/u_max), n, the mask u > 0)."""
+    c, logn = _split(theta, L)
     u = torch.einsum("tlj,kj->tlk", c, x)
     umax_raw, kstar = u.max(-1)
     umax = umax_raw.clamp_min(1e-300)
@@ -172,50 +176,83 @@ def _evaluate(theta, L, x, cos_i, diffuse, gt, w2, norm, jacobian: bool = False)
     n = logn.exp()
     pos = ratio > 0
     val = torch.exp(n[..., None] * logr)
-    B = torch.where(pos, val, torch.zeros_like(val)) * cos_i                    # [T, L, K]
-    A = torch.cat([diffuse.expand(T, 1, -1), B], 1)                            # [T, M, K]
-    if not jacobian:
-        xs, loss = _solve_colours(A, gt, w2)
-        return xs, loss
-    xs, loss, (Gc, s, free), e = _solve_colours(A, gt, w2, system=True)         # e: [T, K, 3] unweighted
-    M = A.shape[1]
+    Bs = torch.where(pos, val, torch.zeros_like(val)) * cw[:, None, :]
+    return {"u": u, "kstar": kstar, "umax": umax, "logr": logr, "n": n, "pos": pos, "Bs": Bs}
+
+
+def _colours(cols: dict, ds: torch.Tensor, gs: torch.Tensor, nrm2: torch.Tensor):
+    """The colours by non-negative least squares (:func:`_nnls`) on the weighted columns
+    As = [diffuse; lobes] sqrt(w2) ``[T, M, K]`` (ds ``[T, 1, K]`` the weighted diffuse column, gs ``[T,
+    K, 3]`` the weighted targets, nrm2 ``[T]`` their squared norm). Returns (x ``[T, M, 3]``, loss ``[T]``,
+    the NNLS system, the weighted residual ``[T, K, 3]``, As)."""
+    Bs = cols["Bs"]
+    As = torch.cat([ds, Bs], 1)
+    G = As @ As.transpose(1, 2)
+    rhs = As @ gs
+    xsol, system = _nnls(G, rhs)
+    es = torch.bmm(As.transpose(1, 2), xsol) - gs
+    loss = (es * es).sum((1, 2)) / nrm2
+    return xsol, loss, system, es, As
+
+
+def _gauss_newton(theta, L, x, cols, xs, system, es, As, nrm2):
+    """The Gauss-Newton system of the projected residual r = (A^T x - g) sqrt(w2) / norm at theta, with
+    the colours x re-solved: J^T J ``[T, 4L, 4L]`` and J^T r ``[T, 4L]``, from the analytic Jacobian (the
+    derivative of the non-negative least-squares solution on its active set, G dx = -dA W e - A W dA^T x),
+    never formed: J = Z^T C with Z = [dA rows; A] sqrt(w2) ``[T, 4L + M, K]`` (the weights' square root
+    folded into every row: one Gram matrix Z Z^T), so J^T J = sum_c C_c^T (Z Z^T) C_c / norm^2. From the
+    quantities of :func:`_columns` and :func:`_colours` at theta.
+
+    Lobe l's column is B_lk = (u_lk / u_max)^n cos(theta_i) with u_lk = c_l . x_k, so
+    dB/dc_j = n B (x_kj / u_lk - x_(k*)j / u_max) (k* the sample where u peaks) and dB/dlog n =
+    n log(u / u_max) B; a log exponent clamped at the top of _LOGN (or below its bottom) has derivative 0,
+    as a forward difference would see it.
+    """
+    T, K = es.shape[0], es.shape[1]
+    P, M = 4 * L, L + 1
+    Gc, s, free = system
+    u, pos, n, Bs, logr = cols["u"], cols["pos"], cols["n"], cols["Bs"], cols["logr"]
     inv_u = torch.where(pos, 1.0 / torch.where(pos, u, torch.ones_like(u)), torch.zeros_like(u))
-    xstar = x[kstar]                                                            # [T, L, 3]
-    nB = n[..., None] * B
-    dBc = nB[:, :, None, :] * (x.T[None, None] * inv_u[:, :, None, :] - (xstar / umax[..., None])[..., None])
+    xstar = x[cols["kstar"]]                                                            # [T, L, 3]
+    nB = n[..., None] * Bs
+    Z = torch.empty(T, P + M, K, dtype=F64)                                             # rows: dB/dc, dB/dlog n, A
+    dBc = Z[:, :3 * L].view(T, L, 3, K)
+    torch.mul((nB * inv_u)[:, :, None, :], x.T[None, None], out=dBc)
+    dBc.sub_(nB[:, :, None, :] * (xstar / cols["umax"][..., None])[..., None])
     raw = theta[:, 3 * L:]
-    live = ((raw >= _LOGN[0]) & (raw < _LOGN[1])).to(theta.dtype)
-    dBn = nB * logr * live[..., None]                                           # [T, L, K]
-    Z = torch.cat([dBc.reshape(T, 3 * L, K), dBn, A], 1)                        # [T, P + M, K]
-    P = 4 * L
-    Zw = Z * w2[:, None, :]
-    GZ = Zw @ Z.transpose(1, 2)                                                 # [T, P + M, P + M]
-    ze = Zw @ e                                                                 # [T, P + M, 3]
-    rows = torch.tensor([1 + p // 3 for p in range(3 * L)] + [1 + l for l in range(L)])   # [P]
-    q = GZ[:, P:, :P]                                                           # A W a^T  [T, M, P]
-    se = ze[:, :P]                                                              # a W e    [T, P, 3]
-    xm = xs[:, rows, :].transpose(1, 2)                                         # [T, 3, P]
-    f = free.to(theta.dtype)                                                    # [T, 3, M]
-    y = xm * f[:, :, rows]                                                      # [T, 3, P]
-    onehot = torch.nn.functional.one_hot(rows, M).to(theta.dtype).T             # [M, P]
+    live = ((raw >= _LOGN[0]) & (raw < _LOGN[1])).to(F64)
+    torch.mul(nB * logr, live[..., None], out=Z[:, 3 * L:P])
+    Z[:, P:] = As
+    GZ = Z @ Z.transpose(1, 2)                                                          # [T, P + M, P + M]
+    ze = Z @ es                                                                         # [T, P + M, 3]
+    rows = torch.tensor([1 + p // 3 for p in range(3 * L)] + [1 + l for l in range(L)])
+    q = GZ[:, P:, :P]
+    se = ze[:, :P]
+    xm = xs[:, rows, :].transpose(1, 2)
+    f = free.to(F64)
+    y = xm * f[:, :, rows]
+    onehot = torch.nn.functional.one_hot(rows, M).to(F64).T
     rhs = -(onehot * se.transpose(1, 2)[:, :, None, :] + q[:, None] * y[:, :, None, :]) * f[..., None]
-    dx = torch.linalg.solve(Gc, rhs * s[:, None, :, None]) * s[:, None, :, None]     # [T, 3, M, P]
-    C = torch.cat([torch.diag_embed(y), dx], 2)                                 # [T, 3, P + M, P]
-    inv2 = norm.pow(-2)[:, None, None]
-    JtJ = (C.transpose(2, 3) @ GZ[:, None] @ C).sum(1) * inv2                   # [T, P, P]
-    Jtr = (C.transpose(2, 3) @ ze.transpose(1, 2)[..., None])[..., 0].sum(1) * inv2[..., 0]   # [T, P]
-    return xs, loss, JtJ, Jtr
+    dx = torch.linalg.solve(Gc, rhs * s[:, None, :, None]) * s[:, None, :, None]
+    C = torch.cat([torch.diag_embed(y), dx], 2)
+    inv2 = (1.0 / nrm2)[:, None, None]
+    JtJ = (C.transpose(2, 3) @ GZ[:, None] @ C).sum(1) * inv2
+    Jtr = (C.transpose(2, 3) @ ze.transpose(1, 2)[..., None])[..., 0].sum(1) * inv2[..., 0]
+    return JtJ, Jtr
 
 
-def _levenberg_marquardt(theta, L, x, cos_i, diffuse, gt, w2, norm, iters, tol: float = 1e-12):
+def _levenberg_marquardt(theta, L, x, cw, ds, gs, nrm2, iters: int, tol: float = 1e-12):
     """Batched Levenberg-Marquardt on theta ``[T, 4L]`` (lobe axes c, then log exponents) with the
-    analytic Gauss-Newton system of :func:`_evaluate`; a step is taken per texel only where it lowers
-    that texel's loss (monotone). Every candidate is evaluated with its Gauss-Newton system, which the
-    next step reuses where it is accepted (one evaluation per iteration); a texel leaves the batch once
-    converged (an accepted step gained less than ``tol`` of the loss)."""
+    analytic Gauss-Newton system of :func:`_gauss_newton`; a step is taken per texel only where it lowers
+    that texel's loss (monotone), and a texel leaves the batch once converged (an accepted step gained
+    less than ``tol`` of the loss, or no step is accepted at the largest damping). A candidate is first
+    evaluated without its Gauss-Newton system, which is then built only for the accepted candidates of
+    texels still in the batch (the rejected ones and those that converge with this step never need it)."""
     T, P = theta.shape
     theta = theta.clone()
-    _, loss, JtJ, g = _evaluate(theta, L, x, cos_i, diffuse, gt, w2, norm, jacobian=True)
+    cols = _columns(theta, L, x, cw)
+    xs, loss, system, es, As = _colours(cols, ds, gs, nrm2)
+    JtJ, g = _gauss_newton(theta, L, x, cols, xs, system, es, As, nrm2)
     lam = torch.full((T,), 1e-3, dtype=F64)
     done = torch.zeros(T, dtype=torch.bool)
     eye = torch.eye(P, dtype=F64)
@@ -228,56 +265,70 @@ def _levenberg_marquardt(theta, L, x, cos_i, diffuse, gt, w2, norm, iters, tol: 
         step = torch.linalg.solve(H + (la[:, None] * d + 1e-12)[:, :, None] * eye, -gr[..., None])[..., 0]
         cand = th + step
         cand[:, 3 * L:] = cand[:, 3 * L:].clamp(*_LOGN)
-        _, lc, Hc, gc = _evaluate(cand, L, x, cos_i, diffuse, gt[act], w2[act], norm[act], jacobian=True)
+        cols = _columns(cand, L, x, cw[act])
+        xs, lc, system, es, As = _colours(cols, ds[act], gs[act], nrm2[act])
         ok = torch.isfinite(lc) & (lc < lo)
-        # converged: an accepted step gained less than tol of the loss (or the loss is ~0), or no
-        # step is accepted even at the largest damping
-        done[act] = (ok & ((lo - lc) <= tol * lo + 1e-30)) | (~ok & (la >= 1e9))
+        fin = (ok & ((lo - lc) <= tol * lo + 1e-30)) | (~ok & (la >= 1e9))
+        done[act] = fin
+        need = torch.nonzero(ok & ~fin).squeeze(1)
+        if need.numel():
+            Hc, gc = _gauss_newton(cand[need], L, x, {k: v[need] for k, v in cols.items()}, xs[need],
+                                   tuple(v[need] for v in system), es[need], As[need], nrm2[act][need])
+            JtJ[act[need]] = Hc
+            g[act[need]] = gc
         theta[act] = torch.where(ok[:, None], cand, th)
         loss[act] = torch.where(ok, lc, lo)
-        JtJ[act] = torch.where(ok[:, None, None], Hc, H)
-        g[act] = torch.where(ok[:, None], gc, gr)
         lam[act] = torch.where(ok, (la / 3.0).clamp_min(1e-9), (la * 4.0).clamp_max(1e9))
     return theta
 
 
-def _best_new_lobe(old: torch.Tensor, x, cos_i, diffuse, gt, w2):
+def _best_new_lobe(old, x, cos_i, diffuse, gt, w2, margin: float = 1e-10):
     """The grid start of a new lobe: for every texel, the axis of _INIT_C and exponent of _INIT_N whose
     lobe, added to the ``old`` columns ``[T, L - 1, K]``, gives the least loss (first in grid order on
     ties). The candidate columns are the same for every texel, so the normal equations are assembled
-    from blocks (the old columns' Gram matrix once) and all 48 candidates solved in one batch; the
-    losses from the explicit residuals. Returns (c ``[T, 3]``, log n ``[T]``)."""
+    from blocks (the old columns' Gram matrix once) and all 48 candidates solved in one batch; their
+    losses are first taken from the normal equations (g'Wg - 2 x.b + x'Gx, exact to ~1e-15 of the
+    target's weighted norm), and the explicit residuals computed only for the candidates within
+    ``margin`` of each texel's least such loss (one or a few per texel, all of them on ties; ``margin``
+    inf: every candidate), which decide. Returns (c ``[T, 3]``, log n ``[T]``)."""
     T = gt.shape[0]
-    cs = torch.tensor(_INIT_C, dtype=F64)                                       # [Nc, 3]
-    logs = torch.tensor([math.log(v) for v in _INIT_N], dtype=F64)              # [Nn]
+    cs = torch.tensor(_INIT_C, dtype=F64)
+    logs = torch.tensor([math.log(v) for v in _INIT_N], dtype=F64)
     nc, nn = cs.shape[0], logs.shape[0]
     ci = cs[:, None, None, :].expand(nc, nn, 1, 3).reshape(nc * nn, 1, 3)
     li = logs[None, :, None].expand(nc, nn, 1).reshape(nc * nn, 1)
-    cand = _basis(ci, li, x, cos_i)[0][:, 0]                                   # [Q, K] (grid order)
+    cand = _basis(ci, li, x, cos_i)[0][:, 0]                                # [Q, K] (grid order)
     Q = cand.shape[0]
     head = torch.cat([diffuse.expand(T, 1, -1), old], 1)                        # [T, H, K]
     H = head.shape[1]
     hw = head * w2[:, None, :]
-    Ghh = hw @ head.transpose(1, 2)                                             # [T, H, H]
-    Ghc = hw @ cand.T                                                           # [T, H, Q]
-    Gcc = w2 @ (cand * cand).T                                                  # [T, Q]
-    wg = gt * w2[..., None]                                                     # [T, K, 3]
-    bh = head @ wg                                                              # [T, H, 3]
-    bc = cand @ wg                                                              # [T, Q, 3]
+    Ghh = hw @ head.transpose(1, 2)
+    Ghc = hw @ cand.T
+    Gcc = w2 @ (cand * cand).T
+    wg = gt * w2[..., None]
+    bh = head @ wg
+    bc = cand @ wg
     G = torch.empty(T, Q, H + 1, H + 1, dtype=F64)
     G[:, :, :H, :H] = Ghh[:, None]
     G[:, :, :H, H] = Ghc.transpose(1, 2)
     G[:, :, H, :H] = Ghc.transpose(1, 2)
     G[:, :, H, H] = Gcc
     rhs = torch.cat([bh[:, None].expand(-1, Q, -1, -1), bc[:, :, None, :]], 2)   # [T, Q, H + 1, 3]
-    xsol, _ = _nnls(G, rhs)                                                     # [T, Q, H + 1, 3]
+    xsol, _ = _nnls(G, rhs)
     gw = (w2[..., None] * gt * gt).sum((1, 2)).clamp_min(1e-300)
-    loss = torch.empty(T, Q, dtype=F64)
+    approx = (gw[:, None] - 2.0 * (xsol * rhs).sum((2, 3)) + (xsol * (G @ xsol)).sum((2, 3))) / gw[:, None]
+    approx = torch.where(torch.isnan(approx), torch.full_like(approx, math.inf), approx)
+    short = approx <= approx.amin(1, keepdim=True) + margin
+    loss = torch.full((T, Q), math.inf, dtype=F64)
     for j in range(Q):
-        res = torch.bmm(head.transpose(1, 2), xsol[:, j, :H]) + cand[j][None, :, None] * xsol[:, j, H][:, None, :] - gt
-        loss[:, j] = (w2[..., None] * res * res).sum((1, 2)) / gw
+        sel = torch.nonzero(short[:, j]).squeeze(1)
+        if sel.numel() == 0:
+            continue
+        res = (torch.bmm(head[sel].transpose(1, 2), xsol[sel, j, :H])
+               + cand[j][None, :, None] * xsol[sel, j, H][:, None, :] - gt[sel])
+        loss[sel, j] = (w2[sel][..., None] * res * res).sum((1, 2)) / gw[sel]
     loss = torch.where(torch.isnan(loss), torch.full_like(loss, math.inf), loss)
-    best = torch.argmin(loss, 1)                                                # first minimum: grid order
+    best = torch.argmin(loss, 1)
     found = torch.isfinite(loss.gather(1, best[:, None])[:, 0])
     best_c = torch.where(found[:, None], ci[best, 0], torch.zeros(T, 3, dtype=F64))
     best_n = torch.where(found, li[best, 0], torch.zeros(T, dtype=F64))
@@ -285,7 +336,7 @@ def _best_new_lobe(old: torch.Tensor, x, cos_i, diffuse, gt, w2):
 
 
 def fit_lafortune(g: torch.Tensor, wi: torch.Tensor, wo: torch.Tensor, lobes: int, iters: int = 40,
-                  chunk: int = 256) -> list[dict]:
+                  chunk: int = FIT_CHUNK) -> list[dict]:
     """Fit k_d plus 1..``lobes`` Lafortune lobes to the samples ``g`` ``[T, K, 3]`` of f_r cos(theta_i)
     at the local pairs (wi, wo) ``[K, 3]``, one independent fit per row (texel), in float64, batched
     over ``chunk`` texels at a time.
@@ -294,7 +345,7 @@ def fit_lafortune(g: torch.Tensor, wi: torch.Tensor, wo: torch.Tensor, lobes: in
     luminance). The colours (k_d and each rho) enter linearly and are solved exactly at every step by
     non-negative least squares (variable projection); the lobe axes c and log exponents are refined by
     batched Levenberg-Marquardt with the analytic Jacobian of the projected residual
-    (:func:`_evaluate`). Each lobe count L starts from the (L - 1)-lobe solution plus the best new
+    (:func:`_gauss_newton`). Each lobe count L starts from the (L - 1)-lobe solution plus the best new
     lobe of a small grid of axes and exponents; LM only takes steps that lower the loss, and the
     result is never allowed to be worse than the (L - 1)-lobe fit (the new lobe switched off), so adding
     a lobe is never worse. Returns, per L, ``{"kd": [T, 3], "rho": [T, L, 3], "c": [T, L, 3], "n": [T, L],
@@ -309,7 +360,11 @@ def fit_lafortune(g: torch.Tensor, wi: torch.Tensor, wo: torch.Tensor, lobes: in
         gt = g[start:start + chunk].to(F64)
         T = gt.shape[0]
         w2 = 1.0 / (_luminance(gt) ** 2 + _WEIGHT_EPS)
-        norm = (w2[..., None] * gt * gt).sum((1, 2)).clamp_min(1e-300).sqrt()
+        sw = w2.sqrt()
+        gs = gt * sw[..., None]
+        nrm2 = (w2[..., None] * gt * gt).sum((1, 2)).clamp_min(1e-300)
+        cw = cos_i[None] * sw
+        ds = diffuse * sw[:, None, :]                                                   # [T, 1, K]
         c = torch.zeros(T, 0, 3, dtype=F64)
         logn = torch.zeros(T, 0, dtype=F64)
         xs_prev, prev_loss = _solve_colours(diffuse.expand(T, 1, -1), gt, w2)
@@ -318,10 +373,9 @@ def fit_lafortune(g: torch.Tensor, wi: torch.Tensor, wo: torch.Tensor, lobes: in
             best_c, best_n = _best_new_lobe(old, x, cos_i, diffuse, gt, w2)
             c0 = torch.cat([c, best_c[:, None]], 1)
             n0 = torch.cat([logn, best_n[:, None]], 1)
-            theta = _levenberg_marquardt(torch.cat([c0.reshape(T, -1), n0], 1), L, x, cos_i, diffuse,
-                                         gt, w2, norm, iters)
+            theta = _levenberg_marquardt(torch.cat([c0.reshape(T, -1), n0], 1), L, x, cw, ds, gs, nrm2, iters)
             c_new, n_new = _split(theta, L)
-            xs, loss = _evaluate(theta, L, x, cos_i, diffuse, gt, w2, norm)
+            xs, loss = _evaluate(theta, L, x, cos_i, diffuse, gt, w2)
             # never worse than L - 1 lobes with the new one off (guards the solves' rounding)
             worse = ~(loss <= prev_loss)
             if L > 1 and worse.any():
@@ -340,8 +394,6 @@ def fit_lafortune(g: torch.Tensor, wi: torch.Tensor, wo: torch.Tensor, lobes: in
             o["loss"].append(loss)
     return [{k: torch.cat(v) for k, v in o.items()} for o in out]
 
-
-# ------------------------------------------------------------------- tangent-space bump baking
 
 def texel_bump_matrices(mesh, resolution: int) -> torch.Tensor:
     """Per texel of a ``[R, R]`` texture (row-major, row 0 at v = 1), the 2x2 matrix ``[R*R, 2, 2]`` that

@@ -39,11 +39,17 @@ Choices (all numerical, as the survey's "numerical approximation"):
   Saarbruecken/Waterloo implementations; ``latlong``, ``cube`` and ``sphere`` also served) at
   ``resolution``, bilinear lookups (_envspec.lookup). The 3D variant's slices and channels are summed
   together wherever they share a source (:func:`_prefilter_slices`: one pass over the (output, source
-  texel) pairs for all of them); its maps equal the per-kernel sums within float32 rounding (measured
-  on envfit_spheres_sky: at most 2.7e-6 of each map's largest value at R = 16, 1.4e-5 at R = 32).
-  Time of the 3D precompute there (scripts/bench_precompute_outliers.py, one thread, CPU seconds on
-  a shared two-core machine under load): R = 16 6.5 s -> 1.9 s, R = 32 24.5 s -> 7.2 s, R = 64 (the
-  sweep's 197 s wall entry) 113 s -> 31 s (old and new run side by side at load 4-9).
+  texel) pairs for all of them); where the maps and the source are mirror-symmetric under the world
+  axes' sign flips (paraboloid, cube and lat-long maps over cube sources: all three; sphere maps: x
+  and y), the kernels are read for the canonical outputs only, an eighth, and applied to the
+  radiance permuted by each flip (:func:`_group_sums`), the node coordinate taken from 0.5 (1 - cos)
+  in float64. Its maps are within 3.6e-7 of each map's largest value of a float64 sum of the same
+  kernel rows (envfit_spheres_sky, R = 32; the earlier float32 node coordinate from cos was 1.3e-5 to
+  2.1e-5 off it). Time of the 3D precompute there (scripts/bench_precompute_outliers.py, one thread,
+  CPU seconds on a shared two-core machine under load): R = 16 6.5 s -> 1.9 s, R = 32 24.5 s -> 7.2 s,
+  R = 64 (the sweep's 197 s wall entry) 113 s -> 31 s (old and new run side by side at load 4-9);
+  with the mirrors, side by side at load ~20: R = 32 7.1 s -> 2.1 s, R = 64 43.5 s -> 8.0 s (6.1 s
+  CPU, 14.7 s wall in the script at load 20-23).
 * What stays an approximation: radial symmetry (p's error), separability (2D), the cosine moved out
   as (n.r) for every lobe (also light from below the horizon reaches a lobe that straddles it), the
   maps' resolution, linear interpolation between slices. No self-shadowing (Figure 11: isotropic
@@ -70,7 +76,7 @@ from shadelab.schema import Integer, String
 from . import _envfit as EF
 from . import _envspec as PF
 from .common import environment_of, environment_reason, material_key, pixel_frame
-from .registry import Technique, param, register
+from .registry import FRAME_CHANNELS, Technique, param, register
 
 SUPPORTED = ("lambert", "phong", "phong_fresnel", "modified_phong", "blinn_phong", "cook_torrance", "ggx", "ward",
              "lafortune")
@@ -168,16 +174,146 @@ def _table_rows(table: torch.Tensor, support_cos: float) -> tuple[torch.Tensor, 
     return lo, dif
 
 
-def _prefilter_slices(env, param: str, res: int, tables: torch.Tensor, sources: dict, floor: float) -> list:
+CHUNK_ELEMS = 1 << 16
+
+
+def _keys(dirs: torch.Tensor) -> torch.Tensor:
+    """One int64 per unit direction ``[N, 3]``: its coordinates rounded to 2^-19, 21 bits each."""
+    q = torch.round(dirs * (1 << 19)).long() + (1 << 19)
+    return (q[:, 0] << 42) | (q[:, 1] << 21) | q[:, 2]
+
+
+def _mirror_maps(dirs: torch.Tensor, bijective: bool = True) -> list:
+    """Per world axis (x, y, z) the index map ``[N]`` of the mirror image of ``dirs`` ``[N, 3]`` (unit,
+    float64) under the sign flip of that axis, ``dirs[idx] == flip(dirs)`` to 1e-12; None for an axis
+    under which the set is not mirror-symmetric or, with ``bijective``, where the image is not a
+    permutation (repeated directions)."""
+    key = _keys(dirs)
+    sk, order = torch.sort(key)
+    maps = []
+    for axis in range(3):
+        fl = dirs.clone()
+        fl[:, axis] = -fl[:, axis]
+        kf = _keys(fl)
+        idx = order[torch.searchsorted(sk, kf).clamp(max=key.shape[0] - 1)]
+        ok = bool((key[idx] == kf).all()) and float((dirs[idx] - fl).abs().max()) <= 1e-12
+        if ok and bijective:
+            ok = torch.unique(idx).numel() == idx.numel()
+        maps.append(idx if ok else None)
+    return maps
+
+
+def _symmetry(out: torch.Tensor, src, cache: dict | None = None) -> tuple[list, torch.Tensor, torch.Tensor, list]:
+    """The axis mirrors (x, y, z sign flips) that map both the output directions ``out`` ``[N, 3]`` and
+    the source texels (directions and solid angles) onto themselves. Returns (axes, reps ``[R]`` the
+    output indices of the canonical outputs (non-negative along those axes), ``where`` ``[N, 2]`` = (row
+    in reps, flip pattern) of every output, ``perms``: per flip pattern ``[F]`` the source permutation
+    ``[S]`` (the texel that the flip maps each texel onto)). ``cache`` (a dict) keeps the mirror maps
+    of the outputs and of each source across calls."""
+    cache = {} if cache is None else cache
+    if ("src", id(src)) not in cache:
+        maps = _mirror_maps(src.dirs)
+        cache[("src", id(src))] = (src, [m if m is not None and torch.allclose(src.weights[m], src.weights,
+                                                                                rtol=1e-12, atol=0.0) else None
+                                         for m in maps])
+    if ("out", id(out)) not in cache:
+        cache[("out", id(out))] = (out, _mirror_maps(out, bijective=False))
+    src_maps, out_maps = cache[("src", id(src))][1], cache[("out", id(out))][1]
+    axes = [ax for ax in range(3) if src_maps[ax] is not None and out_maps[ax] is not None]
+    maps = [src_maps[ax] for ax in axes]
+    canon = out.clone()
+    pattern = torch.zeros(out.shape[0], dtype=torch.long)
+    for b, ax in enumerate(axes):
+        neg = canon[:, ax] < 0
+        canon[:, ax] = canon[:, ax].abs()
+        pattern |= neg.long() << b
+    rep_of = torch.arange(out.shape[0])
+    if axes:
+        key, kc = _keys(out), _keys(canon)
+        sk, order = torch.sort(key)
+        rep_of = order[torch.searchsorted(sk, kc).clamp(max=key.shape[0] - 1)]
+    reps, row = torch.unique(rep_of, return_inverse=True)
+    perms = []
+    for f in range(1 << len(axes)):
+        pi = torch.arange(src.dirs.shape[0])
+        for b in range(len(axes)):
+            if f >> b & 1:
+                pi = maps[b][pi]
+        perms.append(pi)
+    return axes, reps, torch.stack([row, pattern], 1), perms
+
+
+def _group_sums(src, out: torch.Tensor, rows: list, support_cos: float, chunk_elems: int = CHUNK_ELEMS,
+                symmetric: bool = True, mirrors: dict | None = None) -> torch.Tensor:
+    """The sums of one source's kernels: ``[G, N, 3]`` float64, ``sum_t p_j(out_n . d_t) L_t w_t`` for the
+    G kernels whose lerp rows (:func:`_table_rows`) are ``rows`` and the N unit world directions ``out``
+    ``[N, 3]``, restricted per bin of outputs to the source texels that can lie inside the widest
+    support (``support_cos``).
+
+    Mirror symmetry: where the outputs and the source are both symmetric under sign flips of world
+    axes (paraboloid, cube and lat-long maps, cube sources: all three), the kernel readings of an
+    output o = M c (M a flip, c canonical) against texel t equal those of c against M t, so the
+    readings are made for the canonical outputs only (an eighth) and applied to the radiance permuted
+    by each flip in one matrix product. Per (canonical output, source texel) pair the node coordinate
+    is computed once, from 0.5 (1 - cos) in float64 (no cancellation near the lobe's peak), then in
+    float32 over blocks of at most ``chunk_elems`` pairs (small enough to stay in cache: the pass is
+    memory-bound); per kernel a gather of its rows and a lerp, then the product with the flips'
+    solid-angle-weighted radiance; float32 within a block, float64 across blocks."""
+    lo = torch.stack([r[0] for r in rows])                                       # [G, A - 1]
+    dif = torch.stack([r[1] for r in rows])
+    nk, a = lo.shape[0], lo.shape[1] + 1
+    alpha = math.acos(max(-1.0, min(1.0, support_cos)))
+    wr = (src.radiance * src.weights[:, None]).float()                          # [S, 3]
+    if symmetric:
+        axes, reps, where, perms = _symmetry(out, src, mirrors)
+    else:
+        reps, where, perms = torch.arange(out.shape[0]), torch.stack([torch.arange(out.shape[0]),
+                                                                       torch.zeros(out.shape[0], dtype=torch.long)], 1), [None]
+    nf = len(perms)
+    # the flips' radiance side by side: [S, 3 * F] (column c * F + f: channel c of flip f)
+    wrf = torch.stack([wr if p is None else wr[p] for p in perms], 2).reshape(-1, 3 * nf)
+    # 0.5 (1 - cos) (A - 1)^4 as one product of augmented vectors: its fourth root is the node coordinate
+    scale = 0.5 * float(a - 1) ** 4
+    cand = out[reps]
+    sums = torch.zeros(nk, cand.shape[0], 3 * nf, dtype=torch.float64)
+    for idx in PF._bins(cand, 48, total=out.shape[0]):
+        d = cand[idx]
+        sel = PF._reachable(src, d, alpha)
+        sd, sw = (src.dirs, wrf) if sel is None else (src.dirs[sel], wrf[sel])
+        if sd.shape[0] == 0:
+            continue
+        m = d.shape[0]
+        da = torch.cat([d * -scale, torch.full((m, 1), scale, dtype=torch.float64)], 1)        # [m, 4]
+        sa = torch.cat([sd, torch.ones(sd.shape[0], 1, dtype=torch.float64)], 1)               # [k, 4]
+        step = max(1, chunk_elems // m)
+        acc = torch.zeros(nk, m, 3 * nf, dtype=torch.float64)
+        for b in range(0, sd.shape[0], step):
+            x = (da @ sa[b:b + step].T).float().clamp_(min=0.0).sqrt_().sqrt_()      # [m, k] node coordinate
+            i0 = x.to(torch.int32).clamp_(max=a - 2)
+            t = x.sub_(i0).clamp_(0.0, 1.0).reshape(-1)
+            flat = i0.reshape(-1)
+            sw_b = sw[b:b + step]
+            for j in range(nk):
+                kv = torch.addcmul(lo[j].index_select(0, flat), dif[j].index_select(0, flat), t).reshape(m, -1)
+                acc[j] += (kv @ sw_b).double()
+        sums[:, idx] = acc
+    # output n = flip f of canonical row r: its channel c is column c * F + f of row r
+    sums = sums.reshape(nk, cand.shape[0], 3, nf)
+    return sums[:, where[:, 0], :, where[:, 1]].permute(1, 0, 2) if nk else sums.new_zeros(0, out.shape[0], 3)
+
+
+def _prefilter_slices(env, param: str, res: int, tables: torch.Tensor, sources: dict, floor: float,
+                      chunk_elems: int = CHUNK_ELEMS, mirrors: dict | None = None) -> list:
     """The 3D variant's maps, one ``[..., 3]`` float64 world-frame map per slice of ``tables``
     ``[S, 3, A]``: the same sums as :func:`techniques._envfit.prefilter_channels` with one
     :func:`techniques._envfit.table_kernel` per slice and channel (the same source per kernel, chosen in
-    the same order, the same output bins and support reach), but every kernel that shares a source is
-    summed in one pass over the (output, source texel) pairs: the angle's node coordinate and interval
-    are computed once per pair, each kernel is two gathers and a lerp from its rows (:func:`_table_rows`,
-    the support cut folded in), and the radiance is weighted by the solid angles once per chunk. Kernel
-    readings in float32 (as ``table_kernel``'s), the sums over each chunk in float32 and across chunks
-    in float64."""
+    the same order, the same support), but every kernel that shares a source is summed in one pass
+    over the (output, source texel) pairs (:func:`_group_sums`): the angle's node coordinate and
+    interval are computed once per pair, each kernel is two gathers and a lerp from its rows
+    (:func:`_table_rows`, the support cut folded in), and the pairs are those of the canonical outputs
+    only where the maps and the source are mirror-symmetric. ``mirrors``: a dict that keeps the
+    sources' mirror maps across calls (:func:`_symmetry`)."""
+    mirrors = {} if mirrors is None else mirrors
     shape = PF.texel_directions(param, res).shape[:-1]
     flat = PF.texel_directions(param, res).reshape(-1, 3)
     out = flat / torch.linalg.vector_norm(flat, dim=-1, keepdim=True).clamp(min=1e-300)
@@ -206,35 +342,7 @@ def _prefilter_slices(env, param: str, res: int, tables: torch.Tensor, sources: 
             grp["dst"].append((s, c))
             grp["sc"] = min(grp["sc"], k.support_cos)
     for grp in groups.values():
-        src = grp["src"]
-        lo = torch.stack([r[0] for r in grp["rows"]])                            # [G, A - 1]
-        dif = torch.stack([r[1] for r in grp["rows"]])
-        nk, a = lo.shape[0], lo.shape[1] + 1
-        alpha = math.acos(max(-1.0, min(1.0, grp["sc"])))
-        wr = (src.radiance * src.weights[:, None]).float()                      # [N, 3]
-        sums = torch.zeros(nk, out.shape[0], 3, dtype=torch.float64)
-        for idx in PF._bins(out, 48):
-            d = out[idx]
-            sel = PF._reachable(src, d, alpha)
-            sd, sw = (src.dirs, wr) if sel is None else (src.dirs[sel], wr[sel])
-            if sd.shape[0] == 0:
-                continue
-            m = d.shape[0]
-            step = max(1, (1 << 20) // m)
-            acc = torch.zeros(nk, m, 3, dtype=torch.float64)
-            for b in range(0, sd.shape[0], step):
-                # node coordinate ((1 - cos) / 2)^(1/4) (A - 1) of every pair, once (in place, float32)
-                x = (d @ sd[b:b + step].T).float().mul_(-0.5).add_(0.5).clamp_(0.0, 1.0)
-                x = x.sqrt_().sqrt_().mul_(a - 1)                               # [m, k]
-                i0 = x.long().clamp_(max=a - 2)
-                t = x.sub_(i0).clamp_(0.0, 1.0)
-                flat = i0.reshape(-1)
-                sw_b = sw[b:b + step]
-                for j in range(nk):
-                    kv = torch.addcmul(lo[j].index_select(0, flat), dif[j].index_select(0, flat),
-                                       t.reshape(-1)).reshape(m, -1)
-                    acc[j] += (kv @ sw_b).double()
-            sums[:, idx] = acc
+        sums = _group_sums(grp["src"], out, grp["rows"], grp["sc"], chunk_elems, mirrors=mirrors)
         for j, (s, c) in enumerate(grp["dst"]):
             maps[s][:, c] = sums[j, :, c]
         for j, s, c in grp["copies"]:
@@ -251,7 +359,7 @@ class KautzMcCoolIso(Technique):
     Params = Params
     knob = "resolution"
     reads = frozenset({"materials", "lights"})
-    needs = ("geometric_normal", "shading_normal", "tangent", "view")
+    needs = FRAME_CHANNELS
     probes = ("phong_sphere_studio", "lambert_sphere_studio", "ggx_sphere_studio")
     unsupported = ("ward_sphere_sky", "banks_torus_studio", "lafortune_aniso_studio", "cook_torrance_spheres",
                    "lambert_sphere_studio_point")
@@ -279,7 +387,7 @@ class KautzMcCoolIso(Technique):
         env = environment_of(scene)
         param, res = p.parameterization, p.resolution
         irr = PF.prefilter_map(env, param, res, PF.cosine_kernel(), dtype=torch.float32)
-        objects, done, sources = {}, {}, {}
+        objects, done, sources, mirrors = {}, {}, {}, {}
         floor = PF.texel_angle(param, res)
         for k, obj in enumerate(scene.objects):
             key = material_key(obj.material)
@@ -289,7 +397,7 @@ class KautzMcCoolIso(Technique):
             fit = fit_material(obj.material, p.variant, p.lobes, p.slices, p.target)
             entry = {"E": irr, "D": fit["D"].float(), "fit_error": fit["fit_error"].float()}
             if p.variant == "3d":
-                maps = _prefilter_slices(env, param, res, fit["table"], sources, floor)
+                maps = _prefilter_slices(env, param, res, fit["table"], sources, floor, mirrors=mirrors)
             else:
                 maps = [EF.prefilter_channels(env, param, res, _channel_kernels(fit["p"][j], True), sources, floor)
                         for j in range(p.lobes)]

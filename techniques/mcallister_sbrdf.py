@@ -21,13 +21,18 @@ What is implemented, and the choices made:
   identical parameters are fitted once. The fit (:func:`techniques._bump.fit_lafortune`) is batched
   over texels with the analytic Jacobian of the projected residual (the colours' derivative through
   their active set included) and its Gauss-Newton system assembled from one Gram matrix; converged
-  texels leave the batch. Measured with scripts/bench_precompute_outliers.py (32 x 32 distinct
-  texels, one thread, CPU seconds on a shared two-core machine at load ~24): lobes 1 / 2 / 3 took
-  16.6 / 72.3 / 173.2 s with the forward-difference Jacobian it replaced, 4.1 / 12.4 / 38.1 s batched
-  (at load 8-16); side by side at the same load, 64 texels at lobes 3, 13.0 s -> 3.2 s. The batched fit
-  reaches the same per-texel losses (new / old in [0.9996, 1.00002] on 64 texels, lobes 1-3). If the material already is a Lafortune model with ``lobes``
-  lobes or fewer, the fit reproduces it (to the solver's precision, 1e-20 in loss). Texels are stored
-  as float32 (the paper's float textures).
+  texels leave the batch. Measured with scripts/bench_precompute_outliers.py (32 x 32 distinct texels,
+  one thread, CPU seconds on a shared two-core machine at load ~24): lobes 1 / 2 / 3 took 16.6 / 72.3 /
+  173.2 s with the forward-difference Jacobian it replaced, 4.1 / 12.4 / 38.1 s batched (at load 8-16);
+  side by side at the same load, 64 texels at lobes 3, 13.0 s -> 3.2 s. The same steps then cost less:
+  chunks of 64 texels (the batch's temporaries stay in cache), each LM candidate's Gauss-Newton system
+  built only where its step is accepted, the weights' square root folded into the columns, the grid
+  start's 48 losses from the normal equations (explicit residuals only for the near-best): side by
+  side, 1,024 texels at lobes 3, 43.6 s -> 26.2 s CPU at load ~20 (2.3-2.7x on 64 texels at lower
+  loads), the per-texel losses equal to 3e-9 relative. The batched fit reaches the forward-difference
+  fit's per-texel losses (new / old in [0.9996, 1.00002] on 64 texels, lobes 1-3). If the material already
+  is a Lafortune model with ``lobes`` lobes or fewer, the fit reproduces it (to the solver's precision,
+  1e-20 in loss). Texels are stored as float32 (the paper's float textures).
 - Shade: per pixel, bilinear lookups (repeat, as the material's textures) of the k_d, rho, c and n
   textures, and the Lafortune lobes of :mod:`shadelab.brdf.lafortune` evaluated in the frame of the
   hemisphere rule, for every point and directional light. Where the material has a height or normal

@@ -31,21 +31,27 @@ def _scene(**changes):
 
 
 @functools.lru_cache(maxsize=None)
+def _probe(width, height, spp):
+    """``(scene, gbuffer, reference, its noise in relMSE units)`` of the probe (cached)."""
+    scene = _scene()
+    gb = sl.rasterize(scene, width, height)
+    ref = render_reference(scene, gb, spp=spp, seed=0)
+    return scene, gb, ref, probing.ref_noise(ref, gb.mask)
+
+
+def _error(probe, variant, res):
+    """relMSE (reference noise subtracted) of the technique at ``variant`` and ``res`` on ``probe``."""
+    scene, gb, ref, _ = probe
+    tech = technique("kautz_mccool_iso", variant=variant, resolution=res)
+    return probing.relmse_minus_noise(tech.shade(gb, scene, tech.precompute(scene)), ref, gb.mask)
+
+
+@functools.lru_cache(maxsize=None)
 def _probe_error(variant, res):
     """relMSE (reference noise subtracted) and the noise, on the probe at 32 x 24, spp 256 (cached:
     the convergence and bound tests share precomputes)."""
-    scene = _scene()
-    gb = sl.rasterize(scene, 32, 24)
-    ref = render_reference(scene, gb, spp=256, seed=0)
-    fg = gb.mask
-    y = ref.radiance[fg]
-    noise = float((ref.variance[fg] / (y * y + 0.01)).mean())
-    tech = technique("kautz_mccool_iso", variant=variant, resolution=res)
-    return _rel(tech.shade(gb, scene, tech.precompute(scene))[fg], y) - noise, noise
-
-
-def _rel(x, y):
-    return float(((x - y) ** 2 / (y * y + 0.01)).mean())
+    probe = _probe(32, 24, 256)
+    return _error(probe, variant, res), probe[3]
 
 
 @pytest.mark.parametrize("variant", ["3d", "2d"])
@@ -125,16 +131,9 @@ def test_stress_inputs_stay_finite_and_dtypes_agree(material, scale):
 @pytest.mark.slow
 @pytest.mark.parametrize("variant", ["3d", "2d"])
 def test_full_resolution_range(variant):
-    scene = _scene()
-    gb = sl.rasterize(scene, 48, 36)
-    ref = render_reference(scene, gb, spp=512, seed=0)
-    fg = gb.mask
-    y = ref.radiance[fg]
-    noise = float((ref.variance[fg] / (y * y + 0.01)).mean())
-    errs = []
-    for res in (8, 16, 32, 64):
-        tech = technique("kautz_mccool_iso", variant=variant, resolution=res)
-        errs.append(_rel(tech.shade(gb, scene, tech.precompute(scene))[fg], y) - noise)
+    probe = _probe(48, 36, 512)
+    noise = probe[3]
+    errs = [_error(probe, variant, res) for res in (8, 16, 32, 64)]
     assert all(b <= a + 3 * noise for a, b in zip(errs, errs[1:])), errs
     assert errs[-1] < errs[0], errs
 
@@ -197,3 +196,45 @@ def test_batched_slices_equal_the_per_kernel_prefilter():
             scale = float(old[..., c].abs().max())
             assert scale > 0
             assert float((new[s][..., c] - old[..., c]).abs().max()) <= 1e-4 * scale, (s, c)
+
+
+@pytest.mark.parametrize("param,axes", [("paraboloid", [0, 1, 2]), ("cube", [0, 1, 2]), ("sphere", [0, 1])])
+def test_mirror_symmetric_sums_equal_the_direct_sums_and_a_float64_reference(param, axes):
+    """_group_sums reads the kernels for the canonical outputs only and applies them to the radiance
+    permuted by each axis mirror (outputs and cube source are mirror-symmetric: three mirrors for the
+    paraboloid and cube maps, two for the sphere map, whose rim is -Z). Against the same sums without
+    the symmetry, and against a float64 sum of the same lerped kernel rows over the same texels: within
+    2e-6 of each map's largest value (the old float32 node coordinate, from cos rather than from 0.5 (1 -
+    cos) in float64, was 1.3e-5 to 2.1e-5 off that reference on envfit_spheres_sky at R = 32; the
+    symmetric sums 3.6e-7)."""
+    import math
+    from techniques import _envfit as EF
+    from techniques import _envspec as PF
+    from techniques.common import environment_of
+    from techniques.kautz_mccool_iso import _channel_kernels, _group_sums, _symmetry, _table_rows, fit_material
+    scene = _scene(objects=[{"geometry": {"type": "sphere", "subdivisions": 1}, "material": CT}])
+    env = environment_of(scene)
+    fit = fit_material(scene.objects[0].material, "3d", 1, 2)
+    tab = fit["table"][1]                                               # grazing view: the sharp slice
+    kernels = _channel_kernels(tab, False)
+    rows = [_table_rows(tab[c], k.support_cos) for c, k in enumerate(kernels)]
+    sc = min(k.support_cos for k in kernels)
+    src = EF.source_for(env, max(kernels[0].width, PF.texel_angle(param, 8)), {})
+    dirs = PF.texel_directions(param, 8).reshape(-1, 3)
+    out = dirs / torch.linalg.vector_norm(dirs, dim=-1, keepdim=True)
+    assert _symmetry(out, src)[0] == axes
+    sym = _group_sums(src, out, rows, sc)
+    direct = _group_sums(src, out, rows, sc, symmetric=False)
+    lo, dif = (torch.stack([r[i] for r in rows]).double() for i in (0, 1))
+    a = lo.shape[1] + 1
+    x = (0.5 * (1.0 - out @ src.dirs.T)).clamp(0.0, 1.0).sqrt().sqrt() * (a - 1)
+    i0 = x.long().clamp(max=a - 2)
+    t = (x - i0).clamp(0.0, 1.0)
+    wr = src.radiance * src.weights[:, None]
+    ref = torch.stack([(lo[j][i0] + dif[j][i0] * t) @ wr for j in range(3)])     # [3, N, 3]
+    assert math.isfinite(float(sym.sum()))
+    for j in range(3):
+        scale = float(ref[j, :, j].abs().max())
+        assert scale > 0
+        assert float((sym[j, :, j] - direct[j, :, j]).abs().max()) <= 2e-6 * scale, j
+        assert float((sym[j, :, j] - ref[j, :, j]).abs().max()) <= 2e-6 * scale, j

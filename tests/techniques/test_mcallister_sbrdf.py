@@ -207,14 +207,15 @@ def test_batched_fit_is_no_worse_than_the_forward_difference_fit():
 
 
 def test_analytic_gauss_newton_system_matches_central_differences():
-    """_evaluate's J^T r and J^T J (the derivative of the re-solved non-negative colours included)
+    """_gauss_newton's J^T r and J^T J (the derivative of the re-solved non-negative colours included)
     against central differences of the weighted residual, float64, two lobes."""
     import math
     g, wi, wo = _targets(2)
     gt = g.to(torch.float64)
     L, T = 2, gt.shape[0]
     w2 = 1.0 / (_bump._luminance(gt) ** 2 + _bump._WEIGHT_EPS)
-    norm = (w2[..., None] * gt * gt).sum((1, 2)).sqrt()
+    sw = w2.sqrt()
+    nrm2 = (w2[..., None] * gt * gt).sum((1, 2))
     x, cos_i = wo * wi, wi[:, 2]
     diffuse = (cos_i / math.pi)[None, None, :]
     theta = torch.tensor([-1.1, -0.9, 1.0, -0.5, -0.7, 1.2, math.log(40.0), math.log(4.0)],
@@ -225,19 +226,56 @@ def test_analytic_gauss_newton_system_matches_central_differences():
         c, logn = _bump._split(th, L)
         A = torch.cat([diffuse.expand(T, 1, -1), _bump._basis(c, logn, x, cos_i)[0]], 1)
         xs, _ = _bump._solve_colours(A, gt, w2)
-        return ((torch.bmm(A.transpose(1, 2), xs) - gt) * (w2.sqrt() / norm[:, None])[..., None]).reshape(T, -1)
+        return ((torch.bmm(A.transpose(1, 2), xs) - gt) * (sw / nrm2.sqrt()[:, None])[..., None]).reshape(T, -1)
 
-    _, loss, JtJ, Jtr = _bump._evaluate(theta, L, x, cos_i, diffuse, gt, w2, norm, jacobian=True)
+    cols = _bump._columns(theta, L, x, cos_i[None] * sw)
+    xs, loss, system, es, As = _bump._colours(cols, diffuse * sw[:, None, :], gt * sw[..., None], nrm2)
+    JtJ, Jtr = _bump._gauss_newton(theta, L, x, cols, xs, system, es, As, nrm2)
     r = residual(theta)
     assert torch.allclose((r * r).sum(1), loss, rtol=1e-12)
-    cols = []
+    jac = []
     for p in range(theta.shape[1]):
         h = 1e-6 * max(1.0, float(theta[:, p].abs().max()))
         tp, tm = theta.clone(), theta.clone()
         tp[:, p] += h
         tm[:, p] -= h
-        cols.append((residual(tp) - residual(tm)) / (2 * h))
-    J = torch.stack(cols, -1)
+        jac.append((residual(tp) - residual(tm)) / (2 * h))
+    J = torch.stack(jac, -1)
     fd_jtj, fd_jtr = J.transpose(1, 2) @ J, (J.transpose(1, 2) @ r[..., None])[..., 0]
     assert ((JtJ - fd_jtj).norm(dim=(1, 2)) <= 1e-5 * fd_jtj.norm(dim=(1, 2))).all()
     assert ((Jtr - fd_jtr).norm(dim=1) <= 1e-5 * fd_jtr.norm(dim=1) + 1e-12).all()
+
+
+def test_the_fit_does_not_depend_on_how_texels_are_batched():
+    """Texels are fitted independently: in uneven chunks of 5 texels (batches that split and shrink as
+    texels converge) the per-texel losses, colours, axes and exponents equal those of one batch of 16
+    (losses to 1e-9 relative)."""
+    g, wi, wo = _targets(4)
+    whole = _bump.fit_lafortune(g, wi, wo, 2, chunk=16)
+    split = _bump.fit_lafortune(g, wi, wo, 2, chunk=5)
+    for o, n in zip(whole, split):
+        assert torch.allclose(n["loss"], o["loss"], rtol=1e-9, atol=0.0), n["loss"] / o["loss"]
+        for key in ("kd", "rho", "c", "n"):
+            assert torch.allclose(n[key], o[key], rtol=1e-6, atol=1e-9), key
+
+
+def test_grid_start_from_the_normal_equations_picks_the_explicit_ranking_candidate():
+    """_best_new_lobe ranks the 48 grid candidates by the normal equations' loss and re-checks only the
+    near-best with explicit residuals: the same (c, log n) as the explicit ranking of every candidate
+    (``margin`` inf), bit for bit, on distinct texels with two old lobes, and on a target that the old
+    lobes already fit exactly (every candidate ties: the first in grid order wins in both)."""
+    import math
+    g, wi, wo = _targets(4)
+    gt = g.to(torch.float64)
+    T = gt.shape[0]
+    x, cos_i = wo * wi, wi[:, 2]
+    diffuse = (cos_i / math.pi)[None, None, :]
+    w2 = 1.0 / (_bump._luminance(gt) ** 2 + _bump._WEIGHT_EPS)
+    c = torch.tensor([[-1.0, -1.0, 1.0], [-1.1, -0.9, 0.8]], dtype=torch.float64).expand(T, 2, 3)
+    logn = torch.log(torch.tensor([30.0, 300.0], dtype=torch.float64)).expand(T, 2)
+    old = _bump._basis(c, logn, x, cos_i)[0]
+    exact = (0.2 * diffuse[0, 0] + 0.05 * old[:, 0])[..., None].expand(T, -1, 3).contiguous()
+    for target in (gt, exact):
+        a = _bump._best_new_lobe(old, x, cos_i, diffuse, target, w2, margin=math.inf)
+        b = _bump._best_new_lobe(old, x, cos_i, diffuse, target, w2)
+        assert torch.equal(a[0], b[0]) and torch.equal(a[1], b[1])
