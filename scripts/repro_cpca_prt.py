@@ -43,7 +43,7 @@ from shadelab.lab.claims import Claim, main_from, make_claim, measure_from
 from techniques.common import environment_sh
 from techniques import _prtglossy as PG
 from techniques import _shbrdf as SB
-from techniques.cpca_prt import CPCAPRT, compress, storage_floats
+from techniques.cpca_prt import compress, storage_floats
 from techniques.registry import technique
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -113,7 +113,7 @@ def collect(args, echo=print) -> dict:
             st = {"per_vertex": N, "per_cluster": (N + 1) * D, "total": V * N + (N + 1) * D}
         row = {"name": name, "K": K, "N": N, **st, "sq_error": state["error"],
                "vs_glossy": relmse(img, img_g, gb.mask), "vs_ref": relmse(img, ref.radiance, gb.mask, ref.variance),
-               "transfer_ms": 1e3 * median_time(lambda: CPCAPRT.vertex_radiance(state)),
+               "transfer_ms": 1e3 * median_time(lambda: cpca_tech.vertex_radiance(scene, state)),
                "shade_ms": 1e3 * median_time(lambda: cpca_tech.shade(gb, scene, state)), "fit_s": t_fit}
         rows.append(row)
         echo(f"  {name:16s} K={K:<4} N={N:<3} fit {t_fit:6.1f} s  relMSE vs prt_glossy {row['vs_glossy']:.3e}", flush=True)

@@ -73,6 +73,7 @@ from . import _factor as PM
 from . import _shbrdf as SB
 from ._chunk import block_size, chunked
 from ._transfer import (
+    INTERREFLECTED,
     cast,
     cosine_directions,
     gather,
@@ -82,10 +83,13 @@ from ._transfer import (
 from ._vertex import vertex_groups, vertex_surface
 from .common import (
     environment_reason,
+    environment_sh,
     object_groups,
 )
+from .registry import FRAME_CHANNELS, Technique
 
 __all__ = [
+    "GlossyTransfer",
     "REFLECTORS",
     "reason",
     "reflected_transfer",
@@ -286,3 +290,33 @@ def shade_radiance(gbuffer, scene, state: dict, radiance: torch.Tensor, block: i
             res = torch.where(front_facing(ng[rows], view[rows])[:, None], res, zero)
             out[rows] = res.clamp_min(0.0)
     return px.scatter(out)
+
+
+class GlossyTransfer(Technique):
+    """What ``prt_glossy`` and ``cpca_prt`` share (§7.5.1, Eq. 51): the declarations of a glossy
+    transfer technique, its support rule (:func:`reason`), the reaction (the environment's world SH
+    ``"L"`` ``[n^2, 3]`` float64) and the shade: the transferred radiance per vertex ``[V, n^2, 3]``
+    (world SH) of :meth:`vertex_radiance`, interpolated, rotated into each pixel's tangent frame and
+    integrated against the view tables (:func:`shade_radiance`), ``[B, H, W, 3]`` in the G-buffer's
+    dtype, over blocks of compacted pixels. A subclass gives its survey line, parameters (with
+    ``transfer`` and ``bounces``), probes, precompute and :meth:`vertex_radiance`."""
+
+    capabilities = frozenset({"isotropic", "anisotropic", "shift_variant", "self_shadowing", "interreflections",
+                              "dynamic_lighting"})
+    capability_params = INTERREFLECTED
+    reads = frozenset({"geometry", "materials"})
+    needs = FRAME_CHANNELS
+
+    def supports(self, scene) -> str | None:
+        return reason(scene, self.params.transfer, self.params.bounces)
+
+    def react(self, scene, state: dict) -> dict:
+        """Adds ``"L"`` ``[n^2, 3]`` float64: the environment's world-frame SH coefficients."""
+        return {**state, "L": environment_sh(scene, state["bands"])}
+
+    def vertex_radiance(self, scene, state: dict) -> torch.Tensor:
+        """The transferred radiance ``T_p L`` per vertex ``[V, n^2, 3]`` (world SH, float64)."""
+        raise NotImplementedError
+
+    def shade(self, gbuffer, scene, state) -> torch.Tensor:
+        return shade_radiance(gbuffer, scene, state, self.vertex_radiance(scene, state))

@@ -47,9 +47,13 @@ from shadelab.schema import Integer, String
 
 from .registry import param
 
+#: ``capability_params`` of a transfer technique: Figure 11 measures interreflections with the
+#: interreflected transfer (the defaults shadow only).
+INTERREFLECTED = {"interreflections": {"transfer": "interreflected"}}
+
 __all__ = ["TRANSFERS", "TransferParams", "VertexRays", "scene_rays", "ray_offset", "cosine_directions", "sphere_directions", "cast",
            "cosine_transfer", "shadowed_transfer", "gather", "interreflect", "random_rotations",
-           "visible_pairs", "hemisphere_directions"]
+           "visible_pairs", "hemisphere_directions", "INTERREFLECTED"]
 
 F64 = torch.float64
 #: The transfer a §7.5 technique precomputes: the cosine alone, with visibility, or with bounces.

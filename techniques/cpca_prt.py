@@ -65,8 +65,7 @@ from shadelab.schema import Integer
 from . import _prtglossy as PG
 from . import _shbrdf as SB
 from ._transfer import TransferParams
-from .common import environment_sh
-from .registry import FRAME_CHANNELS, Technique, param, register
+from .registry import param, register
 
 __all__ = [
     "CPCAPRT",
@@ -364,19 +363,13 @@ def compress(T: torch.Tensor, vertices: int, clusters: int, terms: int, iteratio
 # ------------------------------------------------------------------------------- technique
 
 @register("cpca_prt")
-class CPCAPRT(Technique):
+class CPCAPRT(PG.GlossyTransfer):
     survey = "§7.4.4 [72] (and §7.5.1 [71], Eq. 51)"
     description = ("prt_glossy's transfer matrices compressed by clustered PCA (LBG splitting, assignment by "
                    "reconstruction error); per frame the lighting through each cluster's mean and basis, per "
                    "vertex a weighted sum of the terms")
-    capabilities = frozenset({"isotropic", "anisotropic", "shift_variant", "self_shadowing", "interreflections",
-                              "dynamic_lighting"})
-    # Figure 11 measures interreflections with the interreflected transfer (the defaults shadow only)
-    capability_params = {"interreflections": {"transfer": "interreflected"}}
     Params = Params
     knob = "clusters"
-    reads = frozenset({"geometry", "materials"})
-    needs = FRAME_CHANNELS
     probes = ("prt_glossy_torus_ground_studio", "prt_ward_torus_ground_studio")
     unsupported = ("lambert_sphere_studio_point", "blinn_phong_teapot", "mirror_sphere_sky")
     # (the first setting is the one the dynamic-scene checks use)
@@ -388,9 +381,6 @@ class CPCAPRT(Technique):
     invalid = ({"clusters": 0}, {"terms": 17}, {"bands": 1}, {"transfer": "ambient"},
                {"transfer": "shadowed", "bounces": 2})
 
-    def supports(self, scene) -> str | None:
-        return PG.reason(scene, self.params.transfer, self.params.bounces)
-
     def precompute(self, scene) -> dict:
         """``{"labels": [V] int64, "weights": [V, N], "means": [K, D], "bases": [K, N, D] (float64, D =
         C n^4 of the flattened world-frame transfer matrices), "channels": C, "error", "bands",
@@ -400,12 +390,7 @@ class CPCAPRT(Technique):
         return {**compress(T, PG.vertex_count(scene), p.clusters, p.terms, p.iterations),
                 "bands": p.bands, "resolution": p.resolution, **SB.view_tables(scene, p.bands, p.resolution)}
 
-    def react(self, scene, state: dict) -> dict:
-        """Adds ``"L"`` ``[n^2, 3]`` float64: the environment's world-frame SH coefficients."""
-        return {**state, "L": environment_sh(scene, state["bands"])}
-
-    @staticmethod
-    def vertex_radiance(state: dict) -> torch.Tensor:
+    def vertex_radiance(self, scene, state: dict) -> torch.Tensor:
         """``[V, n^2, 3]`` float64: ``(M_k L) + sum_i w_pi (B_ki L)`` per vertex. The lighting goes through
         each cluster's mean and basis once (``[K, N + 1, n^2, 3]``); the per-vertex sums are one sparse
         product, a row per vertex holding ``(1, w_p1, ..., w_pN)`` at its cluster's columns."""
@@ -427,9 +412,3 @@ class CPCAPRT(Technique):
             warnings.filterwarnings("ignore", message="Sparse CSR tensor support is in beta")
             W = torch.sparse_csr_tensor(rows, cols, w.reshape(-1), size=(V, K * (N + 1)), check_invariants=False)
             return (W @ atoms.reshape(K * (N + 1), k2 * 3)).reshape(V, k2, 3)
-
-    def shade(self, gbuffer, scene, state) -> torch.Tensor:
-        """``[B, H, W, 3]`` radiance in the G-buffer's dtype, 0 on the background: the CPCA transferred
-        radiance per vertex (:meth:`vertex_radiance`), then as ``prt_glossy`` (over blocks of
-        compacted pixels, :func:`techniques._prtglossy.shade_radiance`)."""
-        return PG.shade_radiance(gbuffer, scene, state, self.vertex_radiance(state))

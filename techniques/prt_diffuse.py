@@ -57,7 +57,7 @@ import torch
 
 from shadelab.schema import Integer
 
-from ._transfer import TransferParams, cast, cosine_directions, cosine_transfer, gather, shadowed_transfer
+from ._transfer import INTERREFLECTED, TransferParams, cast, cosine_directions, cosine_transfer, gather, shadowed_transfer
 from ._vertex import vertex_groups, vertex_surface
 from .common import diffuse_image, environment_reason, environment_sh, model_reason
 from .registry import Technique, param, register
@@ -102,8 +102,7 @@ class PRTDiffuse(Technique):
     description = ("per-vertex SH transfer vectors by ray casting (unshadowed, shadowed or interreflected), "
                    "dotted with the lighting's SH per vertex, interpolated, times k_d/pi")
     capabilities = frozenset({"diffuse", "self_shadowing", "interreflections", "dynamic_lighting"})
-    # Figure 11 measures interreflections with the interreflected transfer (the defaults shadow only)
-    capability_params = {"interreflections": {"transfer": "interreflected"}}
+    capability_params = INTERREFLECTED
     Params = Params
     knob = "rays"
     reads = frozenset({"geometry", "materials"})

@@ -59,8 +59,7 @@ from shadelab.schema import Integer
 from . import _prtglossy as PG
 from . import _shbrdf as SB
 from ._transfer import TransferParams
-from .common import environment_sh
-from .registry import FRAME_CHANNELS, Technique, param, register
+from .registry import param, register
 
 __all__ = ["PRTGlossy", "Params"]
 
@@ -72,18 +71,12 @@ class Params(TransferParams):
 
 
 @register("prt_glossy")
-class PRTGlossy(Technique):
+class PRTGlossy(PG.GlossyTransfer):
     survey = "§7.5.1 [71] (Eq. 50-51)"
     description = ("per-vertex SH transfer matrices by ray casting (unshadowed, shadowed or interreflected), "
                    "transferred radiance interpolated, rotated per pixel and integrated against the BRDF (Eq. 51)")
-    capabilities = frozenset({"isotropic", "anisotropic", "shift_variant", "self_shadowing", "interreflections",
-                              "dynamic_lighting"})
-    # Figure 11 measures interreflections with the interreflected transfer (the defaults shadow only)
-    capability_params = {"interreflections": {"transfer": "interreflected"}}
     Params = Params
     knob = "bands"
-    reads = frozenset({"geometry", "materials"})
-    needs = FRAME_CHANNELS
     probes = ("prt_glossy_torus_ground_studio", "prt_ward_torus_ground_studio", "prt_torus_ground_studio",
               "prt_textured_torus_ground_studio")
     unsupported = ("lambert_sphere_studio_point", "blinn_phong_teapot", "mirror_sphere_sky",
@@ -96,9 +89,6 @@ class PRTGlossy(Technique):
     invalid = ({"bands": 1}, {"bands": 9}, {"rays": 0}, {"transfer": "ambient"}, {"bounces": 4},
                {"transfer": "shadowed", "bounces": 2})
 
-    def supports(self, scene) -> str | None:
-        return PG.reason(scene, self.params.transfer, self.params.bounces)
-
     def precompute(self, scene) -> dict:
         """``{"T": [V, n^2, n^2, C] float64 (world; [1, ...] for unshadowed), "bands", "resolution",
         "material_index", "base_i", "linear_i", "unit_i_<name>"}`` (module docstring)."""
@@ -107,13 +97,6 @@ class PRTGlossy(Technique):
         return {"T": T, "bands": p.bands, "resolution": p.resolution,
                 **SB.view_tables(scene, p.bands, p.resolution)}
 
-    def react(self, scene, state: dict) -> dict:
-        """Adds ``"L"`` ``[n^2, 3]`` float64: the environment's world-frame SH coefficients."""
-        return {**state, "L": environment_sh(scene, state["bands"])}
-
-    def shade(self, gbuffer, scene, state) -> torch.Tensor:
-        """``[B, H, W, 3]`` radiance in the G-buffer's dtype, 0 on the background: ``T_p L`` per vertex
-        ``[V, n^2, 3]``, interpolated, rotated into each pixel's tangent frame, integrated (Eq. 51), over
-        blocks of compacted pixels (:func:`techniques._prtglossy.shade_radiance`)."""
-        radiance = PG.transferred_radiance(state["T"], state["L"], PG.vertex_count(scene))
-        return PG.shade_radiance(gbuffer, scene, state, radiance)
+    def vertex_radiance(self, scene, state: dict) -> torch.Tensor:
+        """``T_p L`` per vertex ``[V, n^2, 3]`` (world SH): each vertex's transfer matrix times the lighting."""
+        return PG.transferred_radiance(state["T"], state["L"], PG.vertex_count(scene))
