@@ -38,6 +38,8 @@ import torch
 
 from shadelab.brdf.shading import contributes
 
+from ._chunk import block_size, chunked
+
 __all__ = ["blinn_phong_delta", "kernel", "keep", "lit_bits", "columns", "planar", "select_columns",
            "compile_enabled", "compile_cache_dir", "compiled_kernel", "COMPILE_ENV"]
 
@@ -236,7 +238,7 @@ def blinn_phong_delta(position, shading_normal, geometric_normal, view, points, 
     kd, ks, nh, cn = material
     compiled = compile_enabled() if compiled is None else compiled
     if not compiled:
-        return kernel(position, shading_normal, geometric_normal, view, points, dirs, kd, ks, nh, cn, index, vis)
+        return _blocked_kernel(position, shading_normal, geometric_normal, view, points, dirs, material, index, vis)
     dtype, m = position.dtype, position.shape[0]
     # contiguous columns and per-pixel materials: strided or indirect loads would keep inductor from
     # vectorising the loop (its exp and log1p then run scalar, about six times slower)
@@ -253,6 +255,34 @@ def blinn_phong_delta(position, shading_normal, geometric_normal, view, points, 
     pts = torch.tensor([[*a, *b] for a, b in points], dtype=dtype).reshape(-1, 6)
     drs = torch.tensor([[*a, *b] for a, b in dirs], dtype=dtype).reshape(-1, 6)
     return compiled_kernel()(*cols, pts, drs, table, None, vis)
+
+
+#: Default blocks (:data:`techniques._chunk.DEFAULT_BLOCK`) per pass of the eager kernel: 2^18 pixels.
+#: Measured on the bench teapot (phong_per_pixel, ms at 512^2 / 1024^2): 2^14 pixels 14.6 / 54.7, 2^16
+#: 9.5 / 32.1, 2^18 8.1 / 29.9, the whole image at once 7.9 / 74.8 (its columns leave the cache).
+BLOCKS_PER_PASS = 4
+
+
+def _blocked_kernel(position, shading_normal, geometric_normal, view, points, dirs, material, index, vis):
+    """The eager :func:`kernel` over blocks of :data:`BLOCKS_PER_PASS` default blocks of pixels, so that its
+    column temporaries stay in cache (at 1024^2 the whole image's columns do not: one pass took 8x the
+    time of a 512^2 pass for 4x the pixels); per pixel the same arithmetic, so the same bits. Arguments
+    as :func:`blinn_phong_delta`'s: per-pixel entries (``[M]`` material columns where ``index`` is
+    None, ``index`` itself, each light's visibility) are sliced with the block, tables are not."""
+    m = position.shape[0]
+    size = BLOCKS_PER_PASS * block_size()
+    if m <= size:
+        return kernel(position, shading_normal, geometric_normal, view, points, dirs, *material, index, vis)
+    out = torch.empty(m, 3, dtype=position.dtype, device=position.device)
+
+    def cut(x, s):
+        return x[s] if isinstance(x, torch.Tensor) and index is None else x
+
+    for s in chunked(m, size):
+        kd, ks, nh, cn = ((tuple(cut(x, s) for x in e) if isinstance(e, tuple) else cut(e, s)) for e in material)
+        out[s] = kernel(position[s], shading_normal[s], geometric_normal[s], view[s], points, dirs, kd, ks, nh, cn,
+                        None if index is None else index[s], None if vis is None else [v[s] for v in vis])
+    return out
 
 
 def planar(x: torch.Tensor) -> torch.Tensor:
