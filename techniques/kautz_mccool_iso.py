@@ -75,6 +75,7 @@ from shadelab.schema import Integer, String
 
 from . import _envfit as EF
 from . import _envspec as PF
+from ._chunk import block_size, chunked
 from .common import environment_of, environment_reason, material_key, pixel_frame
 from .registry import FRAME_CHANNELS, Technique, param, register
 
@@ -424,20 +425,22 @@ class KautzMcCoolIso(Technique):
         out = torch.zeros(px.count, 3, dtype=dtype)
         for k, sel in px.objects():
             st = state["objects"][str(k)]
-            m = int(sel.sum())
-            xs = x[sel]
-            E = PF.lookup(param, st["E"], n[sel]).to(dtype)
-            D = EF.lerp_nodes(st["D"].to(dtype)[None].expand(m, -1, -1), xs)
-            M = PF.lookup(param, st["M"], r[sel]).to(dtype)
-            if state["variant"] == "3d":
-                spec = EF.lerp_nodes(M.reshape(m, -1, 3), xs)
-            else:
-                F = st["F"].to(dtype)                                           # [K, 3, S]
-                kk = F.shape[0]
-                Fv = EF.lerp_nodes(F.permute(2, 0, 1).reshape(1, -1, kk * 3).expand(m, -1, -1), xs)
-                spec = (Fv.reshape(m, kk, 3) * M.reshape(m, kk, 3)).sum(1)
-            spec = spec.clamp(min=0.0)
-            scale = c[sel, None] if state["cosine_out"] else torch.ones_like(c[sel, None])
-            out[sel] = D * E + scale * spec
+            rows_all = sel.nonzero()[:, 0]
+            Dk = st["D"].to(dtype)[None]
+            for s in chunked(rows_all.numel(), block_size()):            # [b, K * 3] lookups per block
+                rows = rows_all[s]
+                m, xs = rows.numel(), x[rows]
+                E = PF.lookup(param, st["E"], n[rows]).to(dtype)
+                D = EF.lerp_nodes(Dk.expand(m, -1, -1), xs)
+                if state["variant"] == "3d":                             # the two slices each pixel reads
+                    spec = PF.lookup_slices(param, st["M"], r[rows], xs)
+                else:
+                    M = PF.lookup(param, st["M"], r[rows]).to(dtype)
+                    F = st["F"].to(dtype)                                       # [K, 3, S]
+                    kk = F.shape[0]
+                    Fv = EF.lerp_nodes(F.permute(2, 0, 1).reshape(1, -1, kk * 3).expand(m, -1, -1), xs)
+                    spec = (Fv.reshape(m, kk, 3) * M.reshape(m, kk, 3)).sum(1)
+                spec = spec.clamp(min=0.0)
+                out[rows] = D * E + (c[rows, None] * spec if state["cosine_out"] else spec)
         out = torch.where(front_facing(px.geometric_normal, v)[:, None], out, torch.zeros_like(out))
         return px.scatter(out)
