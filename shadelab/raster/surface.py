@@ -107,10 +107,18 @@ def face_rings(arrays: "SceneArrays") -> tuple[torch.Tensor, torch.Tensor]:
 
 def interpolate(arrays: SceneArrays, face: torch.Tensor, bary: torch.Tensor,
                 per_vertex: torch.Tensor) -> torch.Tensor:
-    """Barycentric interpolation of ``per_vertex`` ``[V, C]`` at (face ``[M]``, bary ``[M, 3]``): ``[M, C]`` float64."""
-    corners = torch.index_select(arrays.faces, 0, face).reshape(-1)             # index_select: the fast gather
-    vals = torch.index_select(per_vertex, 0, corners).reshape(face.shape[0], 3, per_vertex.shape[1]).to(F64)
-    return (bary.to(F64)[..., None] * vals).sum(1)
+    """Barycentric interpolation of ``per_vertex`` ``[V, C]`` at (face ``[M]``, bary ``[M, 3]``): ``[M, C]`` float64.
+
+    One corner at a time (``(b_0 v_0 + b_1 v_1) + b_2 v_2`` over ``[M, C]`` rows gathered by
+    ``index_select``, the fast gather), so that no ``[M, 3, C]`` product is made: it cost half of
+    opengl_gouraud's kernel at 512^2."""
+    corners = torch.index_select(arrays.faces, 0, face)                         # [M, 3] vertex ids
+    values = per_vertex.to(F64)                                                 # [V, C]: cast once, V << M
+    w = bary.to(F64)
+    out = torch.index_select(values, 0, corners[:, 0]).mul_(w[:, 0:1])
+    for k in (1, 2):                    # mul then add, never a fused multiply-add: a value must not depend
+        out.add_(torch.index_select(values, 0, corners[:, k]).mul_(w[:, k:k + 1]))   # on its place in a batch
+    return out
 
 
 def shading_normals(scene, arrays: SceneArrays, face: torch.Tensor, normal: torch.Tensor,
