@@ -37,29 +37,15 @@ def pixel_frame(px) -> Frame:
 
 
 def object_groups(scene, px, dtype: torch.dtype) -> list[tuple[torch.Tensor, object, dict]]:
-    """(pixel selection ``[N]``, BRDF, parameters ``{name: [n_k, C]}``) per object in the foreground.
-
-    The selection is a bool mask ``[N]``. The objects present are counted (``bincount`` of the pixels'
-    instance ids), not sorted out of them; a scene of one object selects every pixel without a
-    comparison."""
+    """(pixel selection ``[N]``, BRDF, parameters ``{name: [n_k, C]}``) per object in the foreground
+    (the selection a bool mask ``[N]``, :meth:`~shadelab.raster.gbuffer.Pixels.objects`)."""
     out = []
-    for k, sel in _objects(scene, px):
+    for k, sel in px.objects():
         mat = scene.objects[k].material
         uv = px.material_uv()[sel].to(torch.float64) if mat.is_textured else None
         count = px.count if len(scene.objects) == 1 else int(sel.sum())
         out.append((sel, brdf_module.get(mat.model), mat.params_at(uv, count, dtype)))
     return out
-
-
-def _objects(scene, px):
-    """``(instance id, bool mask [N])`` of each object present in the foreground, in scene order."""
-    if len(scene.objects) == 1:
-        if px.count:
-            yield 0, torch.ones(px.count, dtype=torch.bool)
-        return
-    counts = torch.bincount(px.instance, minlength=len(scene.objects))
-    for k in counts.nonzero().flatten().tolist():
-        yield int(k), px.instance == k
 
 
 def _covers(sel, n: int) -> bool:
@@ -239,10 +225,8 @@ def blinn_phong_columns(scene, px, dtype: torch.dtype) -> tuple:
         index = px.instance if any(isinstance(c, torch.Tensor) for c in cols) else None
         return (tuple(cols[0:3]), tuple(cols[3:6]), cols[6], cols[7]), index
     values = torch.zeros(8, px.count, dtype=dtype)
-    for k, sel in _objects(scene, px):
-        mat = objects[k].material
-        uv = px.material_uv()[sel].to(torch.float64) if mat.is_textured else None
-        values[:, sel] = row(mat.params_at(uv, px.count if len(objects) == 1 else int(sel.sum()), dtype)).t()
+    for sel, _model, params in object_groups(scene, px, dtype):
+        values[:, sel] = row(params).t()
     cols = list(values.unbind(0))
     return (tuple(cols[0:3]), tuple(cols[3:6]), cols[6], cols[7]), None
 

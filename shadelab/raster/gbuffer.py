@@ -152,8 +152,16 @@ class Pixels(_Channels):
         return out.reshape(gb.batch_size, gb.height, gb.width, *tail)
 
     def objects(self) -> Iterator[tuple[int, torch.Tensor]]:
-        """``(instance id, bool mask [N])`` for each object present in the foreground."""
-        for k in torch.unique(self.instance).tolist():
+        """``(instance id, bool mask [N])`` for each object present in the foreground, in id order. The
+        objects are counted (``bincount``), not sorted out of the ids; where one object is present its
+        mask is every pixel, without a comparison."""
+        if self.count == 0:
+            return
+        present = torch.bincount(self.instance).nonzero().flatten().tolist()
+        if len(present) == 1:
+            yield int(present[0]), torch.ones(self.count, dtype=torch.bool)
+            return
+        for k in present:
             yield int(k), self.instance == k
 
 
