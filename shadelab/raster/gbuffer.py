@@ -292,16 +292,8 @@ class GBuffer(_Channels):
         """The foreground compacted to ``[N, C]``; ``.scatter`` puts results back."""
         return self._pixels
 
-    @property
-    def _global_face(self) -> torch.Tensor:
-        return self._face
-
-    @property
-    def _bary(self) -> torch.Tensor:
-        return self._bary_fg
-
     def _interp64(self, per_vertex: torch.Tensor) -> torch.Tensor:
-        return interpolate(self._arrays, self._global_face, self._bary, per_vertex)
+        return interpolate(self._arrays, self._face, self._bary_fg, per_vertex)
 
     def _derive(self, name: str) -> torch.Tensor:
         """Channel ``name`` on the compacted foreground, float64 ``[N, C]`` (see :mod:`shadelab.raster.surface`)."""
@@ -309,13 +301,13 @@ class GBuffer(_Channels):
         if name == "position":
             return self._interp64(a.vertices)
         if name == "geometric_normal":
-            return a.face_normals[self._global_face]
+            return a.face_normals[self._face]
         if name == "normal":
             return unit(self._interp64(a.normals))
         if name == "shading_normal":
             if not any(a.has_bump):
                 return self._compact64("normal")
-            return shading_normals(self.scene, a, self._global_face, self._compact64("normal"),
+            return shading_normals(self.scene, a, self._face, self._compact64("normal"),
                                    self._interp64(a.tangents), self._compact64("uv"))
         if name == "tangent":
             return tangent_frame(self._compact64("shading_normal"), self._interp64(a.tangents))[0]
@@ -418,7 +410,7 @@ class GBuffer(_Channels):
         """The exact barycentrics of the compacted foreground's hits ``[N, 3]`` float64 (the weights of
         the corners of ``pixels().triangle``, in that triangle's vertex order), for a kernel that
         interpolates its own per-vertex data block by block instead of through :meth:`interpolate_compact`."""
-        return self._bary
+        return self._bary_fg
 
     def camera_positions(self) -> torch.Tensor:
         """World-space eye positions ``[B, 3]`` float64."""
