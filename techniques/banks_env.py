@@ -105,9 +105,9 @@ def banks_maps(env, param: str, resolution: int, exponent: float, tol: float = 1
 
 @register("banks_env")
 class BanksEnv(Technique):
+    """Kautz et al.: the anisotropic Banks model with an environment, a 3D prefiltered map indexed by (t, v.t)
+    without the self-shadowing term (Eq. 32)"""
     survey = "§7.3.6 [39]"
-    description = ("Kautz et al.: the anisotropic Banks model with an environment, a 3D prefiltered map "
-                   "indexed by (t, v.t) without the self-shadowing term (Eq. 32)")
     # Figure 11: certain_anisotropic is not claimed: relMSE 2.97 on the Banks probe (certain_anisotropic/
     # environment_banks, `shadelab figure11 --compact`; bound 0.05): Eq. 32 drops the model's (n.l)
     # weight, so the error is everywhere, by the survey's own approximation (kept as it is).

@@ -67,10 +67,9 @@ class Params:
 
 @register("bump_blinn_phong")
 class BumpBlinnPhong(Technique):
+    """Kilgard's bump mapping: per-pixel Blinn-Phong with a tangent-space normal map (RGB8 or float) built from the
+    height map, bilinear lookup and renormalisation, Kilgard's self-shadowing clamp"""
     survey = "§6.3.1 [41]"
-    description = ("Kilgard's bump mapping: per-pixel Blinn-Phong with a tangent-space normal map (RGB8 or "
-                   "float) built from the height map, bilinear lookup and renormalisation, Kilgard's "
-                   "self-shadowing clamp")
     capabilities = frozenset({"certain_isotropic", "bump_mapping", "dynamic_lighting"})
     Params = Params
     knob = "resolution"

@@ -111,10 +111,10 @@ def lookup_4d(maps: torch.Tensor, state: dict, v: torch.Tensor, n: torch.Tensor,
 
 @register("cabral_rsibr")
 class CabralRSIBR(ev.ViewDependentEnvMap):
+    """reflection-space IBR: Eq. 29's 4D environment map prefiltered with the scene's BRDF at sparse (geodesic)
+    view directions as sphere maps, warped along the reflected view and blended barycentrically over the 3
+    nearest views"""
     survey = "§7.3.5 [9]"
-    description = ("reflection-space IBR: Eq. 29's 4D environment map prefiltered with the scene's BRDF at "
-                   "sparse (geodesic) view directions as sphere maps, warped along the reflected view and "
-                   "blended barycentrically over the 3 nearest views")
     Params = Params
     knob = "views"
     probes = ("glossy_teapot_sky", "lambert_sphere_studio")

@@ -364,10 +364,9 @@ def compress(T: torch.Tensor, vertices: int, clusters: int, terms: int, iteratio
 
 @register("cpca_prt")
 class CPCAPRT(PG.GlossyTransfer):
+    """prt_glossy's transfer matrices compressed by clustered PCA (LBG splitting, assignment by reconstruction
+    error); per frame the lighting through each cluster's mean and basis, per vertex a weighted sum of the terms"""
     survey = "§7.4.4 [72] (and §7.5.1 [71], Eq. 51)"
-    description = ("prt_glossy's transfer matrices compressed by clustered PCA (LBG splitting, assignment by "
-                   "reconstruction error); per frame the lighting through each cluster's mean and basis, per "
-                   "vertex a weighted sum of the terms")
     Params = Params
     knob = "clusters"
     probes = ("prt_glossy_torus_ground_studio", "prt_ward_torus_ground_studio")

@@ -49,8 +49,8 @@ class Params:
 
 @register("env_diffuse")
 class EnvDiffuse(Technique):
+    """brute-force irradiance environment map (cosine prefilter), looked up by the normal, times k_d/pi"""
     survey = "§7.3.2 [54, 21] (Eq. 18)"
-    description = "brute-force irradiance environment map (cosine prefilter), looked up by the normal, times k_d/pi"
     capabilities = frozenset({"diffuse", "dynamic_objects"})
     Params = Params
     knob = "resolution"

@@ -61,9 +61,9 @@ class Params:
 
 @register("env_phong")
 class EnvPhong(Technique):
+    """Phong environment map: a Phong-lobe prefiltered map per exponent (Eq. 22) plus the irradiance map, looked up
+    by r_v and n; Eq. 23's Fresnel mix as variant"""
     survey = "§7.3.3 [29, 54] (Eq. 19-23)"
-    description = ("Phong environment map: a Phong-lobe prefiltered map per exponent (Eq. 22) plus the "
-                   "irradiance map, looked up by r_v and n; Eq. 23's Fresnel mix as variant")
     capabilities = frozenset({"certain_isotropic"})
     Params = Params
     knob = "resolution"

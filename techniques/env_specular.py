@@ -55,9 +55,9 @@ class Params:
 
 @register("env_specular")
 class EnvSpecular(Technique):
+    """mirror environment mapping: the environment in one parameterisation (latlong, cube, sphere, paraboloid), k_s
+    L_in(r_v) looked up bilinearly"""
     survey = "§7.3.1 [8] (Eq. 15), parameterisations [28]"
-    description = ("mirror environment mapping: the environment in one parameterisation (latlong, cube, "
-                   "sphere, paraboloid), k_s L_in(r_v) looked up bilinearly")
     capabilities = frozenset({"dynamic_objects"})
     Params = Params
     knob = "resolution"

@@ -53,8 +53,8 @@ class Params:
 
 @register("heidrich_seidel_banks")
 class HeidrichSeidelBanks(T.TableTechnique):
+    """Banks' anisotropic model from one 2D table indexed by (l.t, v.t), times the clamped n.l"""
     survey = "§6.2.2 [27]"
-    description = "Banks' anisotropic model from one 2D table indexed by (l.t, v.t), times the clamped n.l"
     capabilities = frozenset({"certain_anisotropic", "dynamic_lighting"})
     probes = ("banks_torus",)
     unsupported = ("banks_torus_studio", "banks_textured", "cook_torrance_spheres")

@@ -113,9 +113,9 @@ class Params:
 
 @register("heidrich_seidel_ct")
 class HeidrichSeidelCT(T.TableTechnique):
+    """Cook-Torrance from two 2D tables, F(h.l)D(n.h) and G(n.l, n.v)/(n.v), looked up bilinearly per pixel and
+    multiplied (Heidrich-Seidel 1999)"""
     survey = "§6.2.2 [29]"
-    description = ("Cook-Torrance from two 2D tables, F(h.l)D(n.h) and G(n.l, n.v)/(n.v), looked up "
-                   "bilinearly per pixel and multiplied (Heidrich-Seidel 1999)")
     capabilities = frozenset({"certain_isotropic", "dynamic_lighting"})
     probes = ("cook_torrance_spheres",)
     unsupported = ("cook_torrance_textured", "glossy_teapot_sky", "blinn_phong_teapot")

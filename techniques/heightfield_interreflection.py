@@ -144,9 +144,9 @@ def _surface_normal(hf, geometric: torch.Tensor, shading: torch.Tensor) -> torch
 
 @register("heightfield_interreflection")
 class HeightfieldInterreflection(Technique):
+    """scattering textures S_i (first hits of D directions per texel) gather one bounce of the direct light L_d
+    inside a height field (Heidrich et al. 2000, survey Fig. 10)"""
     survey = "§6.4.3 [25]"
-    description = ("scattering textures S_i (first hits of D directions per texel) gather one bounce of "
-                   "the direct light L_d inside a height field (Heidrich et al. 2000, survey Fig. 10)")
     # Figure 11 (`shadelab figure11 --compact`; bound 0.05): bump_mapping is served on the bounce twin
     # bump_mapping/height_map_bounce (4.8e-06). self_shadowing and interreflections are not claimed at its
     # defaults: relMSE 0.061 on self_shadowing/heightfield_bounce and 0.145 on interreflections/

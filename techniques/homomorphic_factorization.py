@@ -154,9 +154,9 @@ def is_reciprocal(mat) -> bool:
 
 @register("homomorphic_factorization")
 class HomomorphicFactorization(fx.Factorization):
+    """homomorphic factorisation f ~ p(wi) q(wh) p(wo) (p q r if not reciprocal), fitted by sparse least squares in
+    log space, factors in parabolic maps (McCool, Ang & Ahmad 2001)"""
     survey = "§6.2.3 [51]"
-    description = ("homomorphic factorisation f ~ p(wi) q(wh) p(wo) (p q r if not reciprocal), fitted by sparse "
-                   "least squares in log space, factors in parabolic maps (McCool, Ang & Ahmad 2001)")
     Params = Params
     knob = "resolution"
     probes = ("ward_torus", "cook_torrance_spheres")

@@ -68,9 +68,9 @@ def conic(coef: torch.Tensor, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
 
 @register("horizon_ellipse")
 class HorizonEllipse(HorizonTechnique):
+    """an ellipse fitted (least squares) to each texel's projected horizon; light inside the ellipse is visible
+    (Heidrich, Daubert, Kautz & Seidel 2000)"""
     survey = "§6.4.2 [25]"
-    description = ("an ellipse fitted (least squares) to each texel's projected horizon; light inside "
-                   "the ellipse is visible (Heidrich, Daubert, Kautz & Seidel 2000)")
     # Figure 11: self_shadowing is not claimed (HorizonTechnique's other two are): relMSE 0.152 on
     # self_shadowing/point_heightfield (`shadelab figure11 --compact`; bound 0.05; horizon_map 0.014 on the
     # same): one ellipse per texel does not follow the bumps' horizons under the grazing sun.

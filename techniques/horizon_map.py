@@ -50,9 +50,9 @@ class Params:
 
 @register("horizon_map")
 class HorizonMap(HorizonTechnique):
+    """horizon maps: K horizon elevations per texel of the height field, light elevation against the
+    azimuth-interpolated horizon (Sloan & Cohen 2000)"""
     survey = "§6.4.2 [70]"
-    description = ("horizon maps: K horizon elevations per texel of the height field, light elevation "
-                   "against the azimuth-interpolated horizon (Sloan & Cohen 2000)")
     Params = Params
     knob = "azimuths"
     extremes = ({"azimuths": 2, "resolution": 2, "precision": "8bit"},

@@ -353,9 +353,9 @@ def _prefilter_slices(env, param: str, res: int, tables: torch.Tensor, sources: 
 
 @register("kautz_mccool_iso")
 class KautzMcCoolIso(Technique):
+    """Kautz-McCool: a radially symmetric lobe fitted to an arbitrary isotropic BRDF, prefiltered environment maps
+    (2D: F(n.r) p(r.l), Eq. 27-28; 3D: p(n.r, r.l), Eq. 26)"""
     survey = "§7.3.4 [35]"
-    description = ("Kautz-McCool: a radially symmetric lobe fitted to an arbitrary isotropic BRDF, "
-                   "prefiltered environment maps (2D: F(n.r) p(r.l), Eq. 27-28; 3D: p(n.r, r.l), Eq. 26)")
     capabilities = frozenset({"isotropic"})
     Params = Params
     knob = "resolution"

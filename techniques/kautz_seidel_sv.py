@@ -191,9 +191,9 @@ class Params:
 
 @register("kautz_seidel_sv")
 class KautzSeidelSV(T.TableTechnique):
+    """per-pixel shift-variant Ashikhmin-Shirley / Ward / Lafortune from textured parameters, with exp as a 1D and
+    pow as a 2D table lookup (Kautz-Seidel 2000)"""
     survey = "§6.3.2 [37]"
-    description = ("per-pixel shift-variant Ashikhmin-Shirley / Ward / Lafortune from textured parameters, "
-                   "with exp as a 1D and pow as a 2D table lookup (Kautz-Seidel 2000)")
     # Figure 11: bump_mapping is not claimed: relMSE 0.079 on bump_mapping/point_normal_map_ward (`shadelab
     # figure11 --compact`; bound 0.05), the filtering of its own 256-texel normal map at the checker's edges
     # under Ward's sharp lobe (§6.3.2's caveat); 0.00099 at normal_resolution 512, 0.00057 at 1024.

@@ -75,9 +75,9 @@ class Params:
 
 @register("kautz_sh_brdf")
 class KautzShBrdf(Technique):
+    """BRDF product projected onto SH per local view direction (parabolic table), lighting SH rotated into each
+    pixel's tangent frame (Eq. 47), dot product (Eq. 48)"""
     survey = "§7.4.4 [38] (Eq. 44-48)"
-    description = ("BRDF product projected onto SH per local view direction (parabolic table), lighting SH "
-                   "rotated into each pixel's tangent frame (Eq. 47), dot product (Eq. 48)")
     capabilities = frozenset({"isotropic", "anisotropic", "shift_variant", "dynamic_lighting", "dynamic_objects"})
     Params = Params
     knob = "bands"

@@ -190,9 +190,9 @@ def input_samples(views: torch.Tensor, table: torch.Tensor) -> tuple[torch.Tenso
 
 @register("latta_kolb")
 class LattaKolb(ev.ViewDependentEnvMap):
+    """homomorphic factorisation of Eq. 29's 4D environment map into [44]'s two cube-map factors P(n) Q(r) (variant
+    three_factor: times S(v)), looked up bilinearly and multiplied (static light)"""
     survey = "§7.3.5 [44]"
-    description = ("homomorphic factorisation of Eq. 29's 4D environment map into [44]'s two cube-map factors "
-                   "P(n) Q(r) (variant three_factor: times S(v)), looked up bilinearly and multiplied (static light)")
     Params = Params
     knob = "resolution"
     probes = ("glossy_teapot_sky", "lambert_sphere_studio")

@@ -114,9 +114,9 @@ def _materials(scene, px, dtype):
 
 @register("ltc_area")
 class LtcArea(Technique):
+    """rect lights on GGX by linearly transformed cosines (fitted table, polygon integral in closed form, clipped
+    to the horizon); variant point: one point light of the same power"""
     survey = "beyond the survey: Heitz, Dupuy, Hill, Neubelt 2016"
-    description = ("rect lights on GGX by linearly transformed cosines (fitted table, polygon integral in "
-                   "closed form, clipped to the horizon); variant point: one point light of the same power")
     capabilities = frozenset({"diffuse", "certain_isotropic", "shift_variant", "dynamic_lighting",
                               "dynamic_objects"})
     Params = Params

@@ -202,9 +202,9 @@ def _material_reason(scene) -> str | None:
 
 @register("matrix_radiance_transfer")
 class MatrixRadianceTransfer(Technique):
+    """matrix radiance transfer: per-vertex matrices A_p (rotation, doubly projected BRDF, piecewise-bilinear exit
+    basis) compressed by PCA; four basis functions per vertex"""
     survey = "§7.4.4 [45] (Eq. 49)"
-    description = ("matrix radiance transfer: per-vertex matrices A_p (rotation, doubly projected BRDF, "
-                   "piecewise-bilinear exit basis) compressed by PCA; four basis functions per vertex")
     capabilities = frozenset({"isotropic", "anisotropic", "dynamic_lighting"})
     Params = Params
     knob = "terms"

@@ -75,10 +75,9 @@ def exponent_levels(lo: float, hi: float, levels: int) -> list[float]:
 
 @register("mcallister_lafortune_env")
 class McAllisterLafortuneEnv(Technique):
+    """Lafortune-lobe environment maps: maps prefiltered for a set of exponents, lobe scale outside the integral,
+    lookup along o(v), (n.l) moved out as (n.o); textured lobes interpolate between exponent levels"""
     survey = "§7.3.7 [50] (Eq. 33-37)"
-    description = ("Lafortune-lobe environment maps: maps prefiltered for a set of exponents, lobe scale "
-                   "outside the integral, lookup along o(v), (n.l) moved out as (n.o); textured lobes "
-                   "interpolate between exponent levels")
     capabilities = frozenset({"certain_anisotropic", "shift_variant"})
     Params = Params
     knob = "levels"

@@ -134,9 +134,9 @@ def fit_object(material, resolution: int, lobes: int) -> dict:
 
 @register("mcallister_sbrdf")
 class McAllisterSBRDF(Technique):
+    """McAllister et al.'s SBRDF: k_d and 1-3 Lafortune lobes fitted per texel to the scene's own spatially varying
+    material, stored as textures, looked up bilinearly per pixel"""
     survey = "§6.3.2 [50]"
-    description = ("McAllister et al.'s SBRDF: k_d and 1-3 Lafortune lobes fitted per texel to the scene's "
-                   "own spatially varying material, stored as textures, looked up bilinearly per pixel")
     # Figure 11: certain_anisotropic is not claimed: relMSE 0.134 on certain_anisotropic/point_banks and
     # 0.096 on point_ward (`shadelab figure11 --compact`; bound 0.05): two Lafortune lobes fitted per texel
     # do not reproduce Banks' fibre cone nor Ward's sharp anisotropic lobe (its own model, an anisotropic

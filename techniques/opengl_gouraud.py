@@ -31,8 +31,8 @@ from .registry import Technique, register
 
 @register("opengl_gouraud")
 class OpenGLGouraud(Technique):
+    """fixed-function OpenGL: Blinn-Phong per vertex (local viewer), Gouraud-interpolated"""
     survey = "§6.1 [7]"
-    description = "fixed-function OpenGL: Blinn-Phong per vertex (local viewer), Gouraud-interpolated"
     capabilities = frozenset({"certain_isotropic", "dynamic_lighting", "dynamic_objects"})
     needs = ("geometric_normal", "view")
     probes = ("blinn_phong_teapot", "heightfield_grazing", "textured_blinn_phong")

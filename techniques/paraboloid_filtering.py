@@ -208,9 +208,9 @@ def filter_level(level: dict, extended: torch.Tensor, variant: str = "blend") ->
 
 @register("paraboloid_filtering")
 class ParaboloidFiltering(Technique):
+    """Phong environment maps by shift-invariant 2D filtering of dual paraboloid maps with the lobe's smallest and
+    largest footprint, blended by d^2; redone per environment"""
     survey = "§7.4.2 [39] (Eq. 18, 19, 22)"
-    description = ("Phong environment maps by shift-invariant 2D filtering of dual paraboloid maps with the "
-                   "lobe's smallest and largest footprint, blended by d^2; redone per environment")
     capabilities = frozenset({"certain_isotropic", "dynamic_lighting", "dynamic_objects"})
     Params = Params
     knob = "resolution"

@@ -16,8 +16,8 @@ from .registry import SHADING_CHANNELS, Technique, register
 
 @register("phong_per_pixel")
 class PhongPerPixel(Technique):
+    """Blinn-Phong evaluated per pixel with a local viewer (the exact per-pixel baseline)"""
     survey = "§6.1 [7]"
-    description = "Blinn-Phong evaluated per pixel with a local viewer (the exact per-pixel baseline)"
     capabilities = frozenset({"certain_isotropic", "dynamic_lighting", "dynamic_objects"})
     needs = SHADING_CHANNELS
     probes = ("blinn_phong_teapot", "bump_plane", "textured_blinn_phong")

@@ -98,9 +98,9 @@ def vertex_transfer(scene, bands: int, rays: int, transfer: str, bounces: int = 
 
 @register("prt_diffuse")
 class PRTDiffuse(Technique):
+    """per-vertex SH transfer vectors by ray casting (unshadowed, shadowed or interreflected), dotted with the
+    lighting's SH per vertex, interpolated, times k_d/pi"""
     survey = "§7.5.1 [71] (Eq. 52-54)"
-    description = ("per-vertex SH transfer vectors by ray casting (unshadowed, shadowed or interreflected), "
-                   "dotted with the lighting's SH per vertex, interpolated, times k_d/pi")
     capabilities = frozenset({"diffuse", "self_shadowing", "interreflections", "dynamic_lighting"})
     capability_params = INTERREFLECTED
     Params = Params

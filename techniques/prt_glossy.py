@@ -72,9 +72,9 @@ class Params(TransferParams):
 
 @register("prt_glossy")
 class PRTGlossy(PG.GlossyTransfer):
+    """per-vertex SH transfer matrices by ray casting (unshadowed, shadowed or interreflected), transferred
+    radiance interpolated, rotated per pixel and integrated against the BRDF (Eq. 51)"""
     survey = "§7.5.1 [71] (Eq. 50-51)"
-    description = ("per-vertex SH transfer matrices by ray casting (unshadowed, shadowed or interreflected), "
-                   "transferred radiance interpolated, rotated per pixel and integrated against the BRDF (Eq. 51)")
     Params = Params
     knob = "bands"
     probes = ("prt_glossy_torus_ground_studio", "prt_ward_torus_ground_studio", "prt_torus_ground_studio",

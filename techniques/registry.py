@@ -3,6 +3,9 @@
 A technique is a class registered under its key (``@register("key")``), one file per technique named by
 the key. It declares:
 
+- its description, one sentence, as the class docstring's first paragraph (``register`` copies it to
+  ``description``, what :func:`list_techniques` and the catalogue show; a class may set ``description``
+  itself instead);
 - ``survey``: the section and reference in the survey, e.g. ``"§6.1 [7]"``;
 - ``capabilities``: a subset of :data:`FIGURE11` (the survey's Figure 11 columns);
 - ``Params``: a frozen dataclass of its parameters, each declared with :func:`param` (its default, its
@@ -51,6 +54,7 @@ import importlib
 import importlib.machinery
 import importlib.metadata
 import importlib.util
+import inspect
 import pkgutil
 import sys
 from pathlib import Path
@@ -103,6 +107,8 @@ class Technique:
 
     key: ClassVar[str]
     survey: ClassVar[str]
+    #: What it does, in a sentence: the class docstring's first paragraph (``register`` sets it where the
+    #: class does not).
     description: ClassVar[str] = ""
     capabilities: ClassVar[frozenset[str]] = frozenset()
     Params: ClassVar[type] = NoParams
@@ -240,10 +246,17 @@ def register(key: str):
             raise ValueError(f"technique {key!r} is defined in {stem}.py: one technique per file, named by its key")
         if cls.knob is not None and cls.knob not in {f.name for f in dataclasses.fields(cls.Params)}:
             raise ValueError(f"technique {key!r}: knob {cls.knob!r} is not one of its parameters")
+        if "description" not in cls.__dict__:
+            cls.description = _first_paragraph(cls.__doc__)
         cls.key = key
         REGISTRY[key] = cls
         return cls
     return wrap
+
+
+def _first_paragraph(doc: str | None) -> str:
+    """The first paragraph of a docstring on one line (``""`` for none)."""
+    return " ".join(inspect.cleandoc(doc or "").split("\n\n")[0].split())
 
 
 def _defining_file_stem(cls) -> str | None:

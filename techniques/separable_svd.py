@@ -166,9 +166,9 @@ def _table(F: torch.Tensor, res: int) -> torch.Tensor:
 
 @register("separable_svd")
 class SeparableSVD(fx.Factorization):
+    """separable decomposition of the homogeneous 4D BRDF by truncated SVD into J products of two parabolic-map
+    textures, standard or half/difference reparameterised (Kautz & McCool 1999)"""
     survey = "§6.2.3 [36]"
-    description = ("separable decomposition of the homogeneous 4D BRDF by truncated SVD into J products of "
-                   "two parabolic-map textures, standard or half/difference reparameterised (Kautz & McCool 1999)")
     Params = Params
     knob = "terms"
     probes = ("ward_torus", "blinn_phong_teapot")

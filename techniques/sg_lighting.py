@@ -89,9 +89,9 @@ def irradiance(state: dict, normals: torch.Tensor) -> torch.Tensor:
 
 @register("sg_lighting")
 class SGLighting(Technique):
+    """the environment fitted by K spherical Gaussians (naive, least squares, NNLS); irradiance by the SG-cosine
+    convolution, glossy GGX by Wang 2009's warped SG lobe"""
     survey = "beyond the survey: spherical Gaussians (Probulator; Wang et al. 2009)"
-    description = ("the environment fitted by K spherical Gaussians (naive, least squares, NNLS); irradiance by "
-                   "the SG-cosine convolution, glossy GGX by Wang 2009's warped SG lobe")
     # Figure 11: certain_isotropic (its GGX lobe) is not claimed at the defaults: relMSE 0.109 on
     # certain_isotropic/environment_ggx (`shadelab figure11 --compact`; bound 0.05) with 12 lobes; 48 lobes
     # reach 0.038 on the GGX spheres under the sky (configs/ci.yaml).

@@ -276,9 +276,9 @@ def negative_fraction(state: dict, gbuffer) -> float:
 
 @register("sh_irradiance")
 class SHIrradiance(Technique):
+    """the environment projected onto SH, convolved with the clamped cosine (A^_l), evaluated per pixel at the
+    normal (the 4x4 quadratic form for 9 terms), times k_d/pi"""
     survey = "§7.4.1 [65] (Eq. 38-40)"
-    description = ("the environment projected onto SH, convolved with the clamped cosine (A^_l), evaluated "
-                   "per pixel at the normal (the 4x4 quadratic form for 9 terms), times k_d/pi")
     capabilities = frozenset({"diffuse", "dynamic_lighting", "dynamic_objects"})
     Params = Params
     knob = "bands"

@@ -86,10 +86,10 @@ def _corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 
 @register("shadow_map")
 class ShadowMap(ShadowTechnique):
+    """Williams' shadow map: a depth map from each light (cube map for point lights, fitted orthographic map for
+    directional ones), depth comparison with a constant bias and percentage-closer filtering; the exact BRDF
+    times that visibility"""
     survey = "§6.4.1 [79]"
-    description = ("Williams' shadow map: a depth map from each light (cube map for point lights, fitted "
-                   "orthographic map for directional ones), depth comparison with a constant bias and "
-                   "percentage-closer filtering; the exact BRDF times that visibility")
     Params = Params
     knob = "resolution"
     extremes = ({"resolution": 1, "bias": 0.0, "filter": "nearest"},

@@ -210,9 +210,9 @@ def count_bruteforce(entry: dict, quads: torch.Tensor, origins: torch.Tensor, di
 
 @register("shadow_volume")
 class ShadowVolume(ShadowTechnique):
+    """Crow's shadow volumes: silhouette edges extruded away from each light, depth-pass counting of front- minus
+    back-facing volume faces by ray casting; exact hard shadows"""
     survey = "§6.4.1 [14]"
-    description = ("Crow's shadow volumes: silhouette edges extruded away from each light, depth-pass "
-                   "counting of front- minus back-facing volume faces by ray casting; exact hard shadows")
     knob = None                          # no parameters (Technique's NoParams): shadow volumes are exact
 
     def precompute(self, scene) -> dict:

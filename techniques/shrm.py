@@ -312,9 +312,9 @@ def _per_pixel(J: int) -> int:
 
 @register("shrm")
 class SHRM(Technique):
+    """spherical harmonic reflection map: the exit radiance reparameterised by r_v, its view variation in SH (Eq.
+    43), the lighting projected and converted per environment"""
     survey = "§7.4.3 [66] (Eq. 41-43)"
-    description = ("spherical harmonic reflection map: the exit radiance reparameterised by r_v, its view "
-                   "variation in SH (Eq. 43), the lighting projected and converted per environment")
     capabilities = frozenset({"isotropic", "dynamic_lighting", "dynamic_objects"})
     Params = Params
     knob = "bands"

@@ -344,9 +344,9 @@ def multiscatter_terms(f0: torch.Tensor, ab: torch.Tensor) -> tuple[torch.Tensor
 
 @register("split_sum")
 class SplitSum(Technique):
+    """split-sum IBL: the environment prefiltered with the GGX lobe (n = v = r) into a roughness-indexed cube mip
+    chain, times the DFG table over (n.v, alpha); SH diffuse"""
     survey = "beyond the survey: Karis 2013; Filament's IBL (Fdez-Aguera 2019 for multiscatter)"
-    description = ("split-sum IBL: the environment prefiltered with the GGX lobe (n = v = r) into a "
-                   "roughness-indexed cube mip chain, times the DFG table over (n.v, alpha); SH diffuse")
     capabilities = frozenset({"certain_isotropic", "shift_variant", "dynamic_lighting", "dynamic_objects"})
     Params = Params
     knob = "resolution"

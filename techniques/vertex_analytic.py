@@ -31,8 +31,8 @@ from .registry import Technique, register
 
 @register("vertex_analytic")
 class VertexAnalytic(Technique):
+    """an analytic isotropic BRDF (Minnaert [56] as in [62]) per vertex, Gouraud-interpolated"""
     survey = "§6.2.1 [62, 56]"
-    description = "an analytic isotropic BRDF (Minnaert [56] as in [62]) per vertex, Gouraud-interpolated"
     capabilities = frozenset({"certain_isotropic"})
     needs = ("geometric_normal", "view")
     probes = ("minnaert_torus", "textured_blinn_phong")

@@ -59,8 +59,8 @@ class Params:
 
 @register("vertex_interreflection")
 class VertexInterreflection(Technique):
+    """per-vertex precomputed ray hits (quantised to vertices), direct light plus one diffuse bounce"""
     survey = "§6.4.3 [15]"
-    description = "per-vertex precomputed ray hits (quantised to vertices), direct light plus one diffuse bounce"
     # Figure 11: interreflections is not claimed: relMSE 0.015 on interreflections/point_corner but 0.25 on
     # point_heightfield (`shadelab figure11 --compact`; bound 0.05; exact shadows without any bounce score
     # 0.14 there): per vertex of the 33^2-vertex height field, the direct light's shadow edges and the

@@ -267,10 +267,10 @@ def _pixel_visibility(gbuffer, scene):
 
 @register("wavelet_shadows")
 class WaveletShadows(Technique):
+    """per-vertex transfer in a 2D Haar basis on the cube (Embree visibility, exact texel solid angles), the
+    lighting's k largest Haar terms (non-linear approximation), sparse dot product per vertex, interpolated,
+    times k_d/pi"""
     survey = "§7.5.1 [60]"
-    description = ("per-vertex transfer in a 2D Haar basis on the cube (Embree visibility, exact texel solid "
-                   "angles), the lighting's k largest Haar terms (non-linear approximation), sparse dot "
-                   "product per vertex, interpolated, times k_d/pi")
     capabilities = frozenset({"diffuse", "self_shadowing", "dynamic_lighting"})
     Params = Params
     knob = "coefficients"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import sys
 from pathlib import Path
 
 import pytest
@@ -28,6 +29,19 @@ def teapot_on_plane(cameras=None) -> dict:
 @pytest.fixture
 def teapot_scene_dict() -> dict:
     return copy.deepcopy(teapot_on_plane())
+
+
+@pytest.fixture
+def clean_registry():
+    """The technique registry as it was before the test: plugins a test registers are forgotten after it,
+    so later tests (the catalogue's, Figure 11's) see the repository's techniques only."""
+    import techniques.registry as R
+    before = dict(R.REGISTRY)
+    yield
+    for key in set(R.REGISTRY) - set(before):
+        del R.REGISTRY[key]
+    for name in [m for m in sys.modules if m.startswith(("shadelab_plugin_", "fake_dist_plugin"))]:
+        del sys.modules[name]
 
 
 @pytest.fixture(scope="session")

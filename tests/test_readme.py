@@ -15,7 +15,7 @@ def _blocks(section: str) -> dict[str, str]:
     return {lang: code for lang, code in re.findall(r"```(\w+)\n(.*?)```", body, re.S)}
 
 
-def test_the_plugin_example_runs_out_of_the_repository(tmp_path):
+def test_the_plugin_example_runs_out_of_the_repository(tmp_path, clean_registry):
     from shadelab.lab.runner import run_experiment
 
     blocks = _blocks("Techniques outside the repository")

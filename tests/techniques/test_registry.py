@@ -26,21 +26,33 @@ class T(Technique):
     return path
 
 
-@pytest.fixture
-def clean_registry():
-    before = dict(R.REGISTRY)
-    yield
-    for key in set(R.REGISTRY) - set(before):
-        del R.REGISTRY[key]
-    for name in [m for m in sys.modules if m.startswith(("shadelab_plugin_", "fake_dist_plugin"))]:
-        del sys.modules[name]
-
-
 def test_every_technique_lives_in_the_file_named_by_its_key():
     R._load_all()
     assert len(R.REGISTRY) >= 24
     for key, cls in R.REGISTRY.items():
         assert sys.modules[cls.__module__].__file__.endswith(f"{key}.py")
+
+
+@pytest.mark.parametrize("body, description", [
+    ('"""one sentence\n    on two lines.\n\n    More that the catalogue does not show."""', "one sentence on two lines."),
+    ('"""the docstring"""\n    description = "said apart"', "said apart"),
+    ("pass", ""),
+])
+def test_the_description_is_the_docstrings_first_paragraph(tmp_path, clean_registry, body, description):
+    (tmp_path / "described.py").write_text(f'''
+from techniques.registry import Technique, register
+
+@register("described")
+class T(Technique):
+    {body}
+    survey = "test"
+''')
+    R.load_plugin(str(tmp_path / "described.py"))
+    assert R.list_techniques()["described"]["description"] == description
+
+
+def test_every_technique_says_what_it_does():
+    assert all(info["description"] for info in R.list_techniques().values())
 
 
 def test_a_key_that_is_not_its_file_name_is_refused(tmp_path, clean_registry):

@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from shadelab.lab import figure11 as F
-from techniques.registry import FIGURE11, list_techniques, technique
+from techniques.registry import FIGURE11, get_class, list_techniques, technique
 
 SYNTHETIC = """# catalogue
 
@@ -59,7 +59,8 @@ def test_every_registered_technique_has_survey_marks():
     if cat is None:
         pytest.skip("TECHNIQUES.md not found (set SHADELAB_TECHNIQUES)")
     rows = F.parse_survey_marks(cat)
-    registered = list_techniques()
+    # the repository's techniques (plugins other tests register are not the catalogue's)
+    registered = [k for k in list_techniques() if get_class(k).__module__.startswith("techniques.")]
     missing = [k for k in registered if k not in rows]
     assert not missing, f"no TECHNIQUES.md row for {missing}"
     for k in registered:
