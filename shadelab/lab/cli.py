@@ -74,8 +74,9 @@ def _cmd_gbuffers(args: argparse.Namespace) -> int:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from shadelab.lab.report import REPORT_NAME
-    from shadelab.lab.runner import results_markdown, run_experiment
+    from shadelab.lab.runner import phase_lines, process_age, results_markdown, run_experiment
 
+    started = process_age()                     # this command's start-up: Python, torch, the CLI's imports
     result = run_experiment(args.experiment, out_dir=args.out, executor=args.executor, resume=args.resume,
                             workers=args.workers)
     md = result.out_dir / "results.md"
@@ -89,6 +90,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(f"{len(result.rows)} rows ({s['rows']} computed now, {s['skipped']} skipped, {s['failed']} failed) "
           f"in {result.seconds:.1f} s; cache {s['cache_hits']} hits, {s['cache_misses']} misses; "
           f"written to {result.out_dir}/ ({', '.join(written)})")
+    print("\n".join(phase_lines(result.phases, result.seconds, result.workers)))
+    print(f"  (and {started:.1f} s before the run: this command's start-up)")
     print(f"report: {result.out_dir / REPORT_NAME}")
     return 1 if s["failed"] else 0
 

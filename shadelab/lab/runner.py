@@ -15,6 +15,12 @@ precompute's parts and those); shading
 is the median of ``timing.repeats`` (>= 5 by default) runs after ``timing.warmup`` warm-up runs. Peak
 memory is the largest resident-set growth seen while the technique precomputes and shades.
 
+Where the time goes: every step of the run is clocked by phase (:data:`PHASES`: the workers' start-up,
+loading the experiment, the support checks, the G-buffer, the reference, precomputes, reactions, shading
+with its warm-up and repeats, waiting for the timing lock, metrics, images and error maps, row files, and
+the tables, plots and report at the end), in wall seconds summed over workers; ``run.json`` keeps them
+(``phases``) and ``shadelab run`` prints them. A cached step costs its cache lookup only.
+
 Rows are written one file each (``rows/<key>.json``, atomically) as they complete, and results.csv,
 results.md, the plots and the report (``index.html``, :mod:`shadelab.lab.report`) are assembled from them
 at the end, and also when the run is interrupted (Ctrl-C, SIGTERM); ``resume=True`` finishes an
@@ -61,7 +67,8 @@ from shadelab.lab.report import scene_point_names, short_params, skipped_lines, 
 from shadelab.imageio import atomic_path, remove_stale_temporaries
 from shadelab.scene import content_hash
 
-__all__ = ["run_experiment", "RunResult", "COLUMNS", "MARKDOWN_COLUMNS", "row_key", "results_markdown"]
+__all__ = ["run_experiment", "RunResult", "COLUMNS", "MARKDOWN_COLUMNS", "PHASES", "row_key", "results_markdown",
+           "phase_lines", "process_age"]
 
 #: results.csv columns, in order (DESIGN.md's, then the lab's own).
 COLUMNS = ("scene", "scene_params", "technique", "params", "rmse", "relmse", "mae", "max_abs", "bias",
@@ -79,6 +86,9 @@ class RunResult:
     rows: list[dict]
     stats: dict = field(default_factory=dict)
     seconds: float = 0.0
+    #: Wall seconds by phase (:data:`PHASES`), summed over workers (run.json's ``phases``).
+    phases: dict = field(default_factory=dict)
+    workers: int = 1
 
 
 def row_key(scene: str, scene_params: str, technique: str, params: str) -> str:
@@ -87,17 +97,60 @@ def row_key(scene: str, scene_params: str, technique: str, params: str) -> str:
 
 # ---------------------------------------------------------------------------------- helpers
 
-class _TimingLock:
-    """An exclusive file lock: timed work from all workers of a run happens one at a time."""
+#: The phases a run's time is reported in (run.json's ``phases``), in the order of a scene point's work.
+PHASES = ("start", "load", "supports", "gbuffer", "reference", "precompute", "react", "shade", "lock_wait",
+          "metrics", "images", "rows", "outputs", "report")
 
-    def __init__(self, path: Path):
+
+class _Phases:
+    """Wall seconds by phase (:data:`PHASES`). ``with phases("shade"):`` clocks a block; time another
+    phase claims inside it (:meth:`move`: the wait for the timing lock) is not counted twice."""
+
+    def __init__(self):
+        self.seconds = dict.fromkeys(PHASES, 0.0)
+        self._open: list[list] = []           # [name, seconds claimed by inner phases]
+
+    @contextlib.contextmanager
+    def __call__(self, name: str):
+        entry = [name, 0.0]
+        self._open.append(entry)
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            elapsed = time.perf_counter() - t0
+            self._open.pop()
+            self.seconds[name] += elapsed - entry[1]
+            if self._open:
+                self._open[-1][1] += elapsed
+
+    def move(self, name: str, seconds: float) -> None:
+        """Count ``seconds`` of the innermost open phase as ``name`` instead."""
+        self.seconds[name] += seconds
+        if self._open:
+            self._open[-1][1] += seconds
+
+    def add(self, other: dict) -> None:
+        for k, v in other.items():
+            self.seconds[k] = self.seconds.get(k, 0.0) + float(v)
+
+
+class _TimingLock:
+    """An exclusive file lock: timed work from all workers of a run happens one at a time. The wait for it
+    goes to ``phases``' ``lock_wait``."""
+
+    def __init__(self, path: Path, phases: _Phases | None = None):
         self.path = path
+        self.phases = phases
 
     @contextlib.contextmanager
     def held(self):
         self.path.parent.mkdir(parents=True, exist_ok=True)
         with open(self.path, "a+") as f:
+            t0 = time.perf_counter()
             fcntl.flock(f, fcntl.LOCK_EX)
+            if self.phases is not None:
+                self.phases.move("lock_wait", time.perf_counter() - t0)
             try:
                 yield
             finally:
@@ -314,15 +367,23 @@ def _write_exposure(exp: Experiment, sp: ScenePoint, p99: float) -> None:
 
 
 def _run_scene_point(exp: Experiment, sp: ScenePoint, resume: bool, progress: bool = False) -> dict:
-    """Every pending row of one scene point; returns cache statistics. ``progress``: show the reference's
-    bar (under the run's)."""
+    """Every pending row of one scene point; returns the row counts, cache statistics and the phases'
+    seconds. ``progress``: show the reference's bar (under the run's)."""
+    cache, phases = Cache(), _Phases()
+    stats = _scene_point_rows(exp, sp, resume, progress, cache, phases)
+    stats.update({"cache_hits": cache.hits, "cache_misses": cache.misses, "phases": phases.seconds})
+    return stats
+
+
+def _scene_point_rows(exp: Experiment, sp: ScenePoint, resume: bool, progress: bool, cache: Cache,
+                      phases: _Phases) -> dict:
+    """The rows of :func:`_run_scene_point`, each step clocked into ``phases``."""
     import metrics as M
 
     from shadelab.reference.renderer import render_reference
 
-    cache = Cache()
     rows_dir = exp.out_dir / "rows"
-    lock = _TimingLock(exp.out_dir / ".timing.lock")
+    lock = _TimingLock(exp.out_dir / ".timing.lock", phases)
     pending = []
     for tp in exp.technique_points:
         if not tp.applies_to(sp.name):
@@ -337,7 +398,8 @@ def _run_scene_point(exp: Experiment, sp: ScenePoint, resume: bool, progress: bo
     scene = sp.scene
     runnable = []
     for tp in pending:
-        reason = tp.instance.supports(scene)
+        with phases("supports"):
+            reason = tp.instance.supports(scene)
         if reason:
             _write_row(rows_dir, {**_base_row(exp, sp, tp), "status": "skipped", "reason": reason})
             stats["skipped"] += 1
@@ -345,35 +407,42 @@ def _run_scene_point(exp: Experiment, sp: ScenePoint, resume: bool, progress: bo
             runnable.append(tp)
     if runnable:
         channels = set().union(*(type(tp.instance).needs for tp in runnable))
-        gb = _gbuffer(sp, cache, channels)
+        with phases("gbuffer"):
+            gb = _gbuffer(sp, cache, channels)
         if not bool(gb.mask.any()):           # nothing to shade or score: every row says why
             why = (f"no camera sees an object (cameras {', '.join(str(b) for b in range(gb.batch_size))} "
                    f"show only background at {sp.width}x{sp.height})")
             for tp in runnable:
                 _write_row(rows_dir, {**_base_row(exp, sp, tp), "status": "skipped", "reason": why})
                 stats["skipped"] += 1
-            stats.update({"cache_hits": cache.hits, "cache_misses": cache.misses})
             return stats
-        ref = render_reference(scene, gb, spp=int(exp.reference["spp"]), seed=int(exp.reference["seed"]),
-                               replicas=int(exp.reference["replicas"]), cache=cache, progress=progress)
-        p99 = M.reference_p99(ref.radiance, gb.mask)
+        with phases("reference"):
+            ref = render_reference(scene, gb, spp=int(exp.reference["spp"]), seed=int(exp.reference["seed"]),
+                                   replicas=int(exp.reference["replicas"]), cache=cache, progress=progress)
+            p99 = M.reference_p99(ref.radiance, gb.mask)
         if exp.images:
-            M.write_images(exp.out_dir / "images", _image_stem(sp, None), ref.radiance, p99)
-            _write_exposure(exp, sp, p99)
+            with phases("images"):
+                M.write_images(exp.out_dir / "images", _image_stem(sp, None), ref.radiance, p99)
+                _write_exposure(exp, sp, p99)
         for tp in runnable:
             row = _base_row(exp, sp, tp)
             try:
                 with _PeakMemory() as mem:
                     # the kernel (and a view-bound precompute) sees only the channels it declared
                     view = gb.restricted(type(tp.instance).needs)
-                    state, pre_s, pre_cached = _precompute(tp, scene, view, cache, lock, int(exp.timing["threads"]))
-                    state, react_s, react_cached = _react(tp, scene, view, state, cache, lock,
-                                                          int(exp.timing["threads"]))
-                    img, shade_s = _shade_timed(tp, view, scene, state, lock, exp.timing)
+                    with phases("precompute"):
+                        state, pre_s, pre_cached = _precompute(tp, scene, view, cache, lock,
+                                                               int(exp.timing["threads"]))
+                    with phases("react"):
+                        state, react_s, react_cached = _react(tp, scene, view, state, cache, lock,
+                                                              int(exp.timing["threads"]))
+                    with phases("shade"):
+                        img, shade_s = _shade_timed(tp, view, scene, state, lock, exp.timing)
                 img = img.float()
                 if img.shape != ref.radiance.shape:
                     raise ValueError(f"shade returned {tuple(img.shape)}, expected {tuple(ref.radiance.shape)}")
-                scores, metric_errors = _scores(M, img, ref, gb.mask, exp.metrics)
+                with phases("metrics"):
+                    scores, metric_errors = _scores(M, img, ref, gb.mask, exp.metrics)
                 pixels = int(gb.mask.sum())
                 row.update({k: scores.get(k, "") for k in ("rmse", "relmse", "mae", "max_abs", "bias", "psnr",
                                                             "ssim", "flip", "ldr_flip", "ref_noise", "noise_dominated")})
@@ -386,17 +455,18 @@ def _run_scene_point(exp: Experiment, sp: ScenePoint, resume: bool, progress: bo
                     row["status"] = "failed"
                 if exp.images:
                     stem = _image_stem(sp, tp)
-                    M.write_images(exp.out_dir / "images", stem, img, p99)
-                    M.write_error_maps(exp.out_dir / "images", stem, img, ref.radiance, gb.mask,
-                                       kinds=("relmse", "abs"))
+                    with phases("images"):
+                        M.write_images(exp.out_dir / "images", stem, img, p99)
+                        M.write_error_maps(exp.out_dir / "images", stem, img, ref.radiance, gb.mask,
+                                           kinds=("relmse", "abs"))
                     row["image"] = f"images/{stem}_cam0.png"
                 stats["rows"] += 1
             except Exception as exc:  # a failing technique is a row, not the end of the run
                 row.update({"status": "failed", "reason": f"{type(exc).__name__}: {exc}"[:500]})
                 row["traceback"] = traceback.format_exc(limit=8)
                 stats["failed"] += 1
-            _write_row(rows_dir, row)
-    stats.update({"cache_hits": cache.hits, "cache_misses": cache.misses})
+            with phases("rows"):
+                _write_row(rows_dir, row)
     return stats
 
 
@@ -440,10 +510,34 @@ def _job(args: tuple) -> dict:
 
     Untimed work in a worker uses its share of the cores (oversubscribed OpenMP threads spin against
     each other: two workers with two threads each on two cores ran the reference 30x slower)."""
+    global _STARTED
+    started = 0.0 if _STARTED else process_age()          # the worker's start-up, counted by its first job
+    _STARTED = True
     source, base_dir, out_dir, index, resume, threads, progress = args
     torch.set_num_threads(threads)
+    t0 = time.perf_counter()
     exp = load_experiment(source, out_dir=out_dir, base_dir=base_dir)
-    return _run_scene_point(exp, exp.scene_points[index], resume, progress)
+    loaded = time.perf_counter() - t0
+    stats = _run_scene_point(exp, exp.scene_points[index], resume, progress)
+    stats["phases"]["start"] += started
+    stats["phases"]["load"] += loaded
+    return stats
+
+
+#: Whether this worker process has run a job (its start-up is counted once).
+_STARTED = False
+
+
+def process_age() -> float:
+    """Seconds since this process started (Linux ``/proc``; 0 where it cannot be read)."""
+    try:
+        with open("/proc/self/stat") as f:
+            start_ticks = float(f.read().rsplit(")", 1)[1].split()[19])     # field 22, starttime
+        with open("/proc/uptime") as f:
+            uptime = float(f.read().split()[0])
+        return max(0.0, uptime - start_ticks / os.sysconf("SC_CLK_TCK"))
+    except (OSError, ValueError, IndexError):
+        return 0.0
 
 
 def _collect(exp: Experiment) -> list[dict]:
@@ -587,6 +681,7 @@ def run_experiment(source: str | Path | dict, out_dir: str | Path | None = None,
     """Validate, then run an experiment; see the module docstring. Returns the rows and cache stats."""
     t0 = time.perf_counter()
     exp = load_experiment(source, out_dir=out_dir, base_dir=base_dir)
+    loaded = time.perf_counter() - t0
     with _output_lock(exp.out_dir):
         rows_dir = exp.out_dir / "rows"
         for folder in (exp.out_dir, rows_dir, exp.out_dir / "images"):
@@ -611,7 +706,8 @@ def run_experiment(source: str | Path | dict, out_dir: str | Path | None = None,
                 "kept_rows": len(kept), "columns": list(COLUMNS), "resume": bool(resume),
                 "machine": _machine(exp, executor, workers),
                 "scene_points": [{"index": sp.index, "scene": sp.name, "scene_params": sp.params_json}
-                                 for sp in exp.scene_points]}
+                                 for sp in exp.scene_points],
+                "loaded_s": loaded}
         _write_run_json(exp, meta)
         stats: list[dict] = []
         bar = _RowBar(exp.name, rows_dir, keys, kept) if progress else None
@@ -645,16 +741,40 @@ def run_experiment(source: str | Path | dict, out_dir: str | Path | None = None,
                 bar.close()
         rows = _finish(exp, meta, stats, "complete", t0)
         total = {k: sum(s.get(k, 0) for s in stats) for k in ("rows", "skipped", "failed", "cache_hits", "cache_misses")}
-        return RunResult(exp.out_dir, rows, total, time.perf_counter() - t0)
+        return RunResult(exp.out_dir, rows, total, time.perf_counter() - t0, dict(meta["phases"]), workers)
+
+
+def phase_lines(phases: dict, seconds: float, workers: int = 1) -> list[str]:
+    """Where a run's time went, a line a phase (those over 0.05 s, in :data:`PHASES`' order): its seconds and
+    share of their sum; with several workers the sum is worker-seconds, more than the run's wall time."""
+    total = sum(phases.values()) or 1.0
+    lines = [f"where the time went ({'worker-' if workers > 1 else ''}seconds; the run took {seconds:.1f} s wall"
+             + (f" on {workers} workers)" if workers > 1 else ")")]
+    for name in PHASES:
+        v = float(phases.get(name, 0.0))
+        if v >= 0.05:
+            lines.append(f"  {name:<11s}{v:9.1f} s  {100 * v / total:5.1f} %")
+    return lines
 
 
 def _finish(exp: Experiment, meta: dict, stats: list[dict], status: str, t0: float) -> list[dict]:
-    """results.csv, results.md, the plots, run.json with the run's end, and the report; returns the rows."""
-    rows = _collect(exp)
-    _write_outputs(exp, rows)
-    meta.update({"status": status, "finished": _now(), "seconds": round(time.perf_counter() - t0, 3),
+    """results.csv, results.md, the plots, run.json with the run's end and its phases, and the report;
+    returns the rows."""
+    phases = _Phases()
+    phases.move("load", meta.get("loaded_s", 0.0))
+    for s in stats:
+        phases.add(s.get("phases", {}))
+    with phases("outputs"):
+        rows = _collect(exp)
+        _write_outputs(exp, rows)
+    t_report = time.perf_counter()
+    meta.update({"status": status, "finished": _now(), "seconds": round(t_report - t0, 3),
                  "stats": {k: sum(s.get(k, 0) for s in stats)
-                           for k in ("rows", "skipped", "failed", "cache_hits", "cache_misses")}})
+                           for k in ("rows", "skipped", "failed", "cache_hits", "cache_misses")},
+                 "phases": {k: round(v, 3) for k, v in phases.seconds.items()}})
     _write_run_json(exp, meta)
     write_report(exp.out_dir)
+    meta["phases"]["report"] = round(time.perf_counter() - t_report, 3)
+    meta["seconds"] = round(time.perf_counter() - t0, 3)
+    _write_run_json(exp, meta)
     return rows

@@ -12,7 +12,7 @@ import torch
 
 from shadelab.errors import ConfigError
 from shadelab.lab.experiment import load_experiment
-from shadelab.lab.runner import COLUMNS, run_experiment
+from shadelab.lab.runner import COLUMNS, PHASES, _Phases, phase_lines, run_experiment
 
 RES = [24, 18]
 
@@ -118,6 +118,26 @@ def test_three_scenes_by_two_techniques_give_the_expected_rows(tmp_path):
     assert "gain=0.5" in md and "{" not in md
     assert list(tmp_path.glob("pareto_*.png"))
     assert res.stats["rows"] == 8 and res.stats["skipped"] == 1
+    # where the time went: every phase, none negative, together most of the run and no more than all of it
+    phases = json.loads((tmp_path / "run.json").read_text())["phases"]
+    assert set(phases) == set(PHASES) and min(phases.values()) >= 0
+    assert phases["reference"] > 0 and phases["shade"] > 0 and phases["metrics"] > 0
+    assert 0.5 * res.seconds < sum(phases.values()) <= res.seconds + 0.01
+    assert res.phases == phases and phase_lines(phases, res.seconds)[1].startswith("  load")
+
+
+def test_phases_count_an_inner_phase_once():
+    """Seconds an inner phase claims (the timing lock's wait) leave the phase around it."""
+    import time
+    ph = _Phases()
+    with ph("shade"):
+        time.sleep(0.02)
+        ph.move("lock_wait", 0.015)
+        with ph("metrics"):
+            time.sleep(0.02)
+    assert ph.seconds["lock_wait"] == 0.015
+    assert 0.02 <= ph.seconds["metrics"] < 0.04 and 0.0 < ph.seconds["shade"] < 0.02
+    assert ph.seconds["shade"] + ph.seconds["metrics"] + ph.seconds["lock_wait"] >= 0.04
 
 
 def test_a_technique_entry_restricted_to_some_scenes_has_rows_there_only(tmp_path):
