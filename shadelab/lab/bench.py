@@ -45,7 +45,7 @@ from typing import Callable
 import numpy as np
 import torch
 
-__all__ = ["best_time", "bench_raster", "bench_reference", "bench_kernels", "bench_memory", "bench_load", "teapot_configs",
+__all__ = ["best_time", "bench_raster", "bench_reference", "bench_kernels", "bench_memory", "bench_load", "teapot_configs", "run_child",
            "gl_blinn_phong", "gl_stand_in", "copy_bandwidth", "median_time", "measure_technique", "bench_catalogue",
            "bench_probe", "bench_scene", "bench_scene_spec", "bench_techniques", "orbit_cameras", "KERNEL_CATALOGUE",
            "KERNEL_COLUMNS", "MEMORY_COLUMNS", "RASTER_COLUMNS", "GL_STAND_IN", "compile_startup"]
@@ -596,6 +596,27 @@ def _child(arg: str) -> None:
     print(_CHILD + json.dumps(result), flush=True)
 
 
+def run_child(args: list[str], env: dict, timeout: float | None = None, cwd=None) -> tuple[int, str, str]:
+    """Run ``args`` to its exit: ``(status, stdout, stderr)``. Its output goes to temporary files, not
+    pipes: a pipe stays open while anything the child started (a compile worker, a daemon) holds it, and
+    reading it to its end would wait for those too, however long after the child itself has exited.
+    ``subprocess.TimeoutExpired`` past ``timeout`` seconds (the child is killed)."""
+    import subprocess
+    import tempfile
+
+    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
+        proc = subprocess.Popen(args, cwd=cwd, env=env, stdout=out, stderr=err, stdin=subprocess.DEVNULL, text=True)
+        try:
+            status = proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+            raise
+        out.seek(0)
+        err.seek(0)
+        return status, out.read(), err.read()
+
+
 def _run_isolated(timeout: float | None = None, **kw) -> dict:
     """:func:`measure_technique` in a fresh Python process (so that its peak RSS is this technique's)."""
     import json
@@ -608,17 +629,16 @@ def _run_isolated(timeout: float | None = None, **kw) -> dict:
         env.update(LP_NUM_THREADS=str(kw["threads"]), OMP_NUM_THREADS=str(kw["threads"]))
     code = "import sys; from shadelab.lab.bench import _child; _child(sys.argv[1])"
     try:
-        proc = subprocess.run([sys.executable, "-c", code, json.dumps(kw)], cwd=_ROOT, env=env,
-                              capture_output=True, text=True, timeout=timeout)
+        status, stdout, stderr = run_child([sys.executable, "-c", code, json.dumps(kw)], env, timeout, cwd=_ROOT)
     except subprocess.TimeoutExpired:
         return {"technique": kw["key"], "scene": "", "status": "failed", "reason": f"timed out after {timeout} s",
                 "rows": []}
-    for line in reversed(proc.stdout.splitlines()):
+    for line in reversed(stdout.splitlines()):
         if line.startswith(_CHILD):
             return json.loads(line[len(_CHILD):])
-    tail = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+    tail = (stderr.strip().splitlines() or ["no output"])[-1]
     return {"technique": kw["key"], "scene": "", "status": "failed",
-            "reason": f"child process exited with status {proc.returncode}: {tail[:300]}", "rows": []}
+            "reason": f"child process exited with status {status}: {tail[:300]}", "rows": []}
 
 
 KERNEL_COLUMNS = ("technique", "scene", "width", "height", "pixels", "kernel_ms", "mpix_s", "gb_s",
@@ -689,7 +709,6 @@ def compile_startup(size: int = 64, threads: int | None = None, key: str = "phon
     import json
     import os
     import shutil
-    import subprocess
     import sys
     import tempfile
 
@@ -707,11 +726,10 @@ def compile_startup(size: int = 64, threads: int | None = None, key: str = "phon
     times = []
     try:
         for _ in range(2):
-            proc = subprocess.run([sys.executable, "-c", code, key, str(size)], cwd=_ROOT, env=env,
-                                  capture_output=True, text=True)
-            lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("@@first ")]
+            _, stdout, stderr = run_child([sys.executable, "-c", code, key, str(size)], env, cwd=_ROOT)
+            lines = [ln for ln in stdout.splitlines() if ln.startswith("@@first ")]
             if not lines:
-                raise RuntimeError(f"compile_startup: the child failed: {proc.stderr.strip()[-500:]}")
+                raise RuntimeError(f"compile_startup: the child failed: {stderr.strip()[-500:]}")
             times.append(json.loads(lines[-1].split(" ", 1)[1]))
     finally:
         shutil.rmtree(folder, ignore_errors=True)
@@ -852,14 +870,14 @@ def teapot_configs(root: str | Path | None = None) -> list[Path]:
 def _load_once(path: Path, root: Path, threads: int) -> dict:
     import json
     import os
-    import subprocess
     import sys
 
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(root)] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
     t0 = time.perf_counter()
-    out = subprocess.run([sys.executable, "-c", _LOAD_PROBE, str(path), str(threads)], cwd=root, env=env,
-                         capture_output=True, text=True, check=True)
-    row = json.loads(out.stdout.strip().splitlines()[-1])
+    status, stdout, stderr = run_child([sys.executable, "-c", _LOAD_PROBE, str(path), str(threads)], env, cwd=root)
+    if status != 0:
+        raise RuntimeError(f"bench load: the child failed (status {status}): {stderr.strip()[-500:]}")
+    row = json.loads(stdout.strip().splitlines()[-1])
     row["process_s"] = time.perf_counter() - t0
     return row
 

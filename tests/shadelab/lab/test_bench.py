@@ -221,3 +221,21 @@ def test_a_child_past_its_memory_cap_stops_with_a_failed_row():
     result naming the cap (50 MiB: less than the imports alone)."""
     got = bench._run_isolated(key="phong_per_pixel", sizes=[16], repeats=1, rss_cap_mb=50)
     assert got["status"] == "failed" and "above 50 MiB" in got["reason"] and got["rows"] == []
+
+
+def test_a_child_is_done_when_it_exits_whatever_it_left_running():
+    """A fresh-process measurement ends with its child, not with whatever the child started: a process the
+    child leaves behind holding its stdout (a compile worker, a daemon) must not keep the bench waiting."""
+    import os
+    import signal
+    import sys
+
+    code = ("import subprocess, sys; p = subprocess.Popen(['sleep', '60']); "
+            "print('@@pid', p.pid, flush=True); print('done', file=sys.stderr)")
+    status, out, err = bench.run_child([sys.executable, "-c", code], env=dict(os.environ), timeout=50)
+    pid = int(next(line for line in out.splitlines() if line.startswith("@@pid")).split()[1])
+    try:
+        os.kill(pid, 0)                    # still alive: the bench did not wait for it
+    finally:
+        os.kill(pid, signal.SIGKILL)
+    assert status == 0 and err.strip() == "done"
