@@ -50,6 +50,26 @@ CPU); the SBRDF fit at 1/7 (CPU), not yet the tenth. Results: the SBRDF fit take
 0.0938154 0.0592633 0.054125); the 3D maps' sums are now within 3.6e-7 of each map's largest value of
 a float64 sum of the same kernel rows at R = 32 (old: 1.3e-5 to 2.1e-5, its float32 node coordinate),
 so new and old differ by the old's error (2.1e-5 at R = 32, 5.0e-5 at R = 64).
+
+Third pass (the SBRDF fit only; techniques/_bump.py's LM takes the same steps for less: mask-free lobe
+columns, the colours' loss from their normal equations, the Jacobian's u_max term mapped in after the Gram
+product, no gathers while every texel is in the batch): old = the second pass's code, new = the code as it
+is, side by side in one process, one thread, two runs each, machine load 20 to 27:
+
+==============================================  ======================  =====================
+what                                            old (CPU s)             new (CPU s)
+==============================================  ======================  =====================
+mcallister_sbrdf fit, lobes 3, 1,024 texels     26.7 / 29.0             15.9 / 18.2
+mcallister_sbrdf fit, lobes 3, 128 texels       3.3 / 3.5 / 3.8         2.2 / 2.5 / 2.6
+==============================================  ======================  =====================
+
+with the same results (fit errors 0.0938154 0.0592633 0.054125; per-texel losses new / old within
+1.1e-12 on 128 texels, 1 to six digits on 1,024). Where the time goes now (64 texels, lobes 3, one
+Levenberg-Marquardt iteration, best of 40 at load ~10): Gauss-Newton system 6.6 ms (its Gram product
+2.8, the Jacobian rows 2.0), lobe columns 2.2 (exp and log of [64, 3, 937] float64), colours 1.2 (of
+which the NNLS sweeps 0.7). A float32 Gram product (3x faster alone) gained nothing measurable end to
+end and moved the 2-lobe losses by up to 2.6e-5; a looser LM tolerance (1e-10 for 1e-12) gained ~10 %
+and moved single 2-lobe texels by up to 18 % (either way), so neither was kept.
 """
 
 from __future__ import annotations

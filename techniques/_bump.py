@@ -166,65 +166,89 @@ def _columns(theta: torch.Tensor, L: int, x: torch.Tensor, cw: torch.Tensor) -> 
     """The lobe columns at theta ``[T, 4L]`` (axes c, then log exponents; :func:`_split`)
     for the local sample products x = wo * wi ``[K, 3]``, already multiplied by cw = cos(theta_i)
     sqrt(w2) ``[T, K]``: ``Bs`` ``[T, L, K]`` = (u/u_max)^n cos(theta_i) sqrt(w2), and what the Jacobian
-    reuses (u, its peak sample k* and u_max, log(u/u_max), n, the mask u > 0)."""
+    reuses (u, its peak sample k* and u_max ``[T, L]``, log(u/u_max) (-inf where u <= 0, so that Bs is
+    exactly 0 there without a mask), n ``[T, L]``)."""
     c, logn = _split(theta, L)
     u = torch.einsum("tlj,kj->tlk", c, x)
     umax_raw, kstar = u.max(-1)
     umax = umax_raw.clamp_min(1e-300)
-    ratio = (u / umax[..., None]).clamp_min(0.0)
-    logr = torch.log(ratio.clamp_min(1e-300))
+    logr = torch.div(u, umax[..., None]).clamp_min_(0.0).log_()
     n = logn.exp()
-    pos = ratio > 0
-    val = torch.exp(n[..., None] * logr)
-    Bs = torch.where(pos, val, torch.zeros_like(val)) * cw[:, None, :]
-    return {"u": u, "kstar": kstar, "umax": umax, "logr": logr, "n": n, "pos": pos, "Bs": Bs}
+    Bs = torch.mul(logr, n[..., None]).exp_().mul_(cw[:, None, :])
+    return {"u": u, "kstar": kstar, "umax": umax, "logr": logr, "n": n, "Bs": Bs}
 
 
-def _colours(cols: dict, ds: torch.Tensor, gs: torch.Tensor, nrm2: torch.Tensor):
+#: Below this loss (relative to the target's weighted norm) the colours' loss is taken from the explicit
+#: residual, not from the normal equations (whose rounding, ~1e-16 of the norm, would decide there).
+_EXPLICIT_LOSS = 1e-6
+
+
+def _colours(cols: dict, ds: torch.Tensor, gs: torch.Tensor, nrm2: torch.Tensor, gsT: torch.Tensor | None = None):
     """The colours by non-negative least squares (:func:`_nnls`) on the weighted columns
     As = [diffuse; lobes] sqrt(w2) ``[T, M, K]`` (ds ``[T, 1, K]`` the weighted diffuse column, gs ``[T,
-    K, 3]`` the weighted targets, nrm2 ``[T]`` their squared norm). Returns (x ``[T, M, 3]``, loss ``[T]``,
-    the NNLS system, the weighted residual ``[T, K, 3]``, As)."""
+    K, 3]`` the weighted targets, nrm2 ``[T]`` their squared norm; gsT: gs as a contiguous ``[T, 3, K]``,
+    if at hand). The normal equations and the right-hand sides come from one product
+    As [As; gs^T]^T; the loss from them, |A^T x - g|^2 = g.g -
+    2 x.b + x.Gx (exact to ~1e-16 of g.g, for any x), and from the explicit residual where it is below
+    _EXPLICIT_LOSS. Returns (x ``[T, M, 3]``, loss ``[T]``, the NNLS system, As)."""
     Bs = cols["Bs"]
-    As = torch.cat([ds, Bs], 1)
-    G = As @ As.transpose(1, 2)
-    rhs = As @ gs
+    M = Bs.shape[1] + 1
+    Ag = torch.cat([ds, Bs, gs.transpose(1, 2) if gsT is None else gsT], 1)        # [T, M + 3, K]
+    As = Ag[:, :M]
+    Gb = As @ Ag.transpose(1, 2)                                                  # [T, M, M + 3]
+    G, rhs = Gb[..., :M], Gb[..., M:]
     xsol, system = _nnls(G, rhs)
-    es = torch.bmm(As.transpose(1, 2), xsol) - gs
-    loss = (es * es).sum((1, 2)) / nrm2
-    return xsol, loss, system, es, As
+    fit = (xsol * (2.0 * rhs - G @ xsol)).sum((1, 2))
+    loss = (nrm2 - fit) / nrm2
+    low = torch.nonzero(~(loss >= _EXPLICIT_LOSS)).squeeze(1)
+    if low.numel():
+        es = torch.bmm(As[low].transpose(1, 2), xsol[low]) - gs[low]
+        loss[low] = (es * es).sum((1, 2)) / nrm2[low]
+    return xsol, loss, system, As
 
 
-def _gauss_newton(theta, L, x, cols, xs, system, es, As, nrm2):
+def _gauss_newton(theta, L, x, cols, xs, system, As, gs, nrm2, gsT: torch.Tensor | None = None):
     """The Gauss-Newton system of the projected residual r = (A^T x - g) sqrt(w2) / norm at theta, with
     the colours x re-solved: J^T J ``[T, 4L, 4L]`` and J^T r ``[T, 4L]``, from the analytic Jacobian (the
     derivative of the non-negative least-squares solution on its active set, G dx = -dA W e - A W dA^T x),
     never formed: J = Z^T C with Z = [dA rows; A] sqrt(w2) ``[T, 4L + M, K]`` (the weights' square root
     folded into every row: one Gram matrix Z Z^T), so J^T J = sum_c C_c^T (Z Z^T) C_c / norm^2. From the
-    quantities of :func:`_columns` and :func:`_colours` at theta.
+    quantities of :func:`_columns` and :func:`_colours` at theta (gs ``[T, K, 3]`` the weighted targets,
+    gsT the same as a contiguous ``[T, 3, K]`` if at hand).
 
     Lobe l's column is B_lk = (u_lk / u_max)^n cos(theta_i) with u_lk = c_l . x_k, so
     dB/dc_j = n B (x_kj / u_lk - x_(k*)j / u_max) (k* the sample where u peaks) and dB/dlog n =
     n log(u / u_max) B; a log exponent clamped at the top of _LOGN (or below its bottom) has derivative 0,
-    as a forward difference would see it.
+    as a forward difference would see it. The second part of dB/dc_j is a multiple of B_l, a row of A:
+    the Gram matrix is taken of Z' = [n B x_kj / u_lk; dB/dlog n; A; g^T] and Z = S Z' follows by the
+    small [4L + M]^2 map S (no [T, L, 3, K] difference), with Z e = S (Z' A^T x - Z' g) from the same
+    product.
     """
-    T, K = es.shape[0], es.shape[1]
+    T, K = As.shape[0], As.shape[2]
     P, M = 4 * L, L + 1
+    Q = P + M
     Gc, s, free = system
-    u, pos, n, Bs, logr = cols["u"], cols["pos"], cols["n"], cols["Bs"], cols["logr"]
-    inv_u = torch.where(pos, 1.0 / torch.where(pos, u, torch.ones_like(u)), torch.zeros_like(u))
-    xstar = x[cols["kstar"]]                                                            # [T, L, 3]
-    nB = n[..., None] * Bs
-    Z = torch.empty(T, P + M, K, dtype=F64)                                             # rows: dB/dc, dB/dlog n, A
-    dBc = Z[:, :3 * L].view(T, L, 3, K)
-    torch.mul((nB * inv_u)[:, :, None, :], x.T[None, None], out=dBc)
-    dBc.sub_(nB[:, :, None, :] * (xstar / cols["umax"][..., None])[..., None])
+    u, n, Bs, logr = cols["u"], cols["n"], cols["Bs"], cols["logr"]
+    zero = Bs == 0
+    Z = torch.empty(T, Q + 3, K, dtype=F64)                     # rows: n B x / u, dB/dlog n, A, g^T
+    Y = torch.div(Bs, u).masked_fill_(zero, 0.0).mul_(n[..., None])                     # n B / u
+    torch.mul(Y[:, :, None, :], x.T[None, None], out=Z[:, :3 * L].view(T, L, 3, K))
     raw = theta[:, 3 * L:]
     live = ((raw >= _LOGN[0]) & (raw < _LOGN[1])).to(F64)
-    torch.mul(nB * logr, live[..., None], out=Z[:, 3 * L:P])
-    Z[:, P:] = As
-    GZ = Z @ Z.transpose(1, 2)                                                          # [T, P + M, P + M]
-    ze = Z @ es                                                                         # [T, P + M, 3]
+    dBn = Z[:, 3 * L:P]
+    torch.mul(Bs, logr, out=dBn).masked_fill_(zero, 0.0).mul_((n * live)[..., None])
+    Z[:, P:Q] = As
+    Z[:, Q:] = gs.transpose(1, 2) if gsT is None else gsT
+    GZ2 = Z @ Z[:, :Q].transpose(1, 2)                                                  # [T, Q + 3, Q]
+    GZp = GZ2[:, :Q]
+    ze = GZp[:, :, P:] @ xs - GZ2[:, Q:].transpose(1, 2)                                # Z' (A^T x - g)
+    S = torch.eye(Q, dtype=F64).repeat(T, 1, 1)
+    corr = -(n / cols["umax"])[..., None] * x[cols["kstar"]]                            # [T, L, 3]
+    li = torch.arange(L)
+    for j in range(3):
+        S[:, 3 * li + j, P + 1 + li] = corr[:, :, j]
+    GZ = S @ GZp @ S.transpose(1, 2)                                                    # [T, Q, Q]
+    ze = S @ ze                                                                         # [T, Q, 3]
     rows = torch.tensor([1 + p // 3 for p in range(3 * L)] + [1 + l for l in range(L)])
     q = GZ[:, P:, :P]
     se = ze[:, :P]
@@ -247,12 +271,14 @@ def _levenberg_marquardt(theta, L, x, cw, ds, gs, nrm2, iters: int, tol: float =
     that texel's loss (monotone), and a texel leaves the batch once converged (an accepted step gained
     less than ``tol`` of the loss, or no step is accepted at the largest damping). A candidate is first
     evaluated without its Gauss-Newton system, which is then built only for the accepted candidates of
-    texels still in the batch (the rejected ones and those that converge with this step never need it)."""
+    texels still in the batch (the rejected ones and those that converge with this step never need it);
+    while every texel is in the batch (or accepted), nothing is gathered."""
     T, P = theta.shape
     theta = theta.clone()
+    gsT = gs.transpose(1, 2).contiguous()
     cols = _columns(theta, L, x, cw)
-    xs, loss, system, es, As = _colours(cols, ds, gs, nrm2)
-    JtJ, g = _gauss_newton(theta, L, x, cols, xs, system, es, As, nrm2)
+    xs, loss, system, As = _colours(cols, ds, gs, nrm2, gsT)
+    JtJ, g = _gauss_newton(theta, L, x, cols, xs, system, As, gs, nrm2, gsT)
     lam = torch.full((T,), 1e-3, dtype=F64)
     done = torch.zeros(T, dtype=torch.bool)
     eye = torch.eye(P, dtype=F64)
@@ -260,25 +286,35 @@ def _levenberg_marquardt(theta, L, x, cw, ds, gs, nrm2, iters: int, tol: float =
         act = torch.nonzero(~done).squeeze(1)
         if act.numel() == 0:
             break
-        th, la, lo, H, gr = theta[act], lam[act], loss[act], JtJ[act], g[act]
+        whole = act.numel() == T
+        pick = (lambda t: t) if whole else (lambda t: t[act])                         # noqa: E731
+        th, la, lo, H, gr = pick(theta), pick(lam), pick(loss), pick(JtJ), pick(g)
+        cw_a, ds_a, gs_a, gsT_a, nrm2_a = pick(cw), pick(ds), pick(gs), pick(gsT), pick(nrm2)
         d = torch.diagonal(H, dim1=1, dim2=2).clamp_min(1e-12)
         step = torch.linalg.solve(H + (la[:, None] * d + 1e-12)[:, :, None] * eye, -gr[..., None])[..., 0]
         cand = th + step
         cand[:, 3 * L:] = cand[:, 3 * L:].clamp(*_LOGN)
-        cols = _columns(cand, L, x, cw[act])
-        xs, lc, system, es, As = _colours(cols, ds[act], gs[act], nrm2[act])
+        cols = _columns(cand, L, x, cw_a)
+        xs, lc, system, As = _colours(cols, ds_a, gs_a, nrm2_a, gsT_a)
         ok = torch.isfinite(lc) & (lc < lo)
         fin = (ok & ((lo - lc) <= tol * lo + 1e-30)) | (~ok & (la >= 1e9))
-        done[act] = fin
         need = torch.nonzero(ok & ~fin).squeeze(1)
         if need.numel():
-            Hc, gc = _gauss_newton(cand[need], L, x, {k: v[need] for k, v in cols.items()}, xs[need],
-                                   tuple(v[need] for v in system), es[need], As[need], nrm2[act][need])
+            if need.numel() == act.numel():
+                Hc, gc = _gauss_newton(cand, L, x, cols, xs, system, As, gs_a, nrm2_a, gsT_a)
+            else:
+                Hc, gc = _gauss_newton(cand[need], L, x, {k: v[need] for k, v in cols.items()}, xs[need],
+                                       tuple(v[need] for v in system), As[need], gs_a[need], nrm2_a[need],
+                                       gsT_a[need])
             JtJ[act[need]] = Hc
             g[act[need]] = gc
-        theta[act] = torch.where(ok[:, None], cand, th)
-        loss[act] = torch.where(ok, lc, lo)
-        lam[act] = torch.where(ok, (la / 3.0).clamp_min(1e-9), (la * 4.0).clamp_max(1e9))
+        new_theta = torch.where(ok[:, None], cand, th)
+        new_loss = torch.where(ok, lc, lo)
+        new_lam = torch.where(ok, (la / 3.0).clamp_min(1e-9), (la * 4.0).clamp_max(1e9))
+        if whole:
+            done, theta, loss, lam = fin, new_theta, new_loss, new_lam
+        else:
+            done[act], theta[act], loss[act], lam[act] = fin, new_theta, new_loss, new_lam
     return theta
 
 

@@ -29,18 +29,30 @@ What is implemented, and the choices made:
   built only where its step is accepted, the weights' square root folded into the columns, the grid
   start's 48 losses from the normal equations (explicit residuals only for the near-best): side by
   side, 1,024 texels at lobes 3, 43.6 s -> 26.2 s CPU at load ~20 (2.3-2.7x on 64 texels at lower
-  loads), the per-texel losses equal to 3e-9 relative. The batched fit reaches the forward-difference
-  fit's per-texel losses (new / old in [0.9996, 1.00002] on 64 texels, lobes 1-3). If the material already
-  is a Lafortune model with ``lobes`` lobes or fewer, the fit reproduces it (to the solver's precision,
-  1e-20 in loss). Texels are stored as float32 (the paper's float textures).
+  loads), the per-texel losses equal to 3e-9 relative. Third pass, the same steps again: the lobe
+  columns without masks (log(u/u_max) is -inf where u <= 0), the colours' normal equations and
+  right-hand sides from one product and their loss from the normal equations (explicit below 1e-6),
+  the Jacobian's rows n B x / u with the u_max term mapped in by a small matrix after the Gram product
+  (no [T, L, 3, K] difference), the gradient from the same product, nothing gathered while every texel
+  is in the batch: side by side, 1,024 texels at lobes 3, 26.7-29.0 s -> 15.9-18.2 s CPU at load 20-27,
+  per-texel losses new / old 1 to the printed 6 digits (|new / old - 1| <= 1.1e-12 on 128 texels).
+  The batched fit reaches the forward-difference fit's per-texel losses (new / old in [0.9996,
+  1.00002] on 64 texels, lobes 1-3). If the material already is a Lafortune model with ``lobes`` lobes or fewer, the fit
+  reproduces it (to the solver's precision, 1e-20 in loss). Texels are stored as float32 (the paper's float textures).
 - Shade: per pixel, bilinear lookups (repeat, as the material's textures) of the k_d, rho, c and n
   textures, and the Lafortune lobes of :mod:`shadelab.brdf.lafortune` evaluated in the frame of the
-  hemisphere rule, for every point and directional light. Where the material has a height or normal
-  map (Figure 11's bump mapping), the normal comes from a tangent-space normal map baked at
-  ``normal_resolution`` in ``normal_encoding`` and filtered bilinearly (:mod:`techniques._bump`, as
-  ``bump_blinn_phong``), not from the G-buffer's exactly perturbed normal: the filtering of normal
-  maps that §6.3.2 cautions about is part of the error. Bilinear
-  filtering blends parameters, not BRDFs, between texels (the paper's, and the survey's caveat on
+  hemisphere rule, for every point and directional light. Fused (issue 14, goal 2; :class:`_Lobes`):
+  every texture in one ``[R, R, 3 + 7L]`` image read by one lookup (none for a one-texel SBRDF), the
+  lobes' per-view part (axes, log s) once a frame, the per-light part on planar columns in pixel
+  blocks, the same formulas as ``Lafortune.eval`` (float32 images within ~2e-7 of the image's maximum
+  of it, float64 ~5e-16). Bench scene (ward_torus, lobes 2) at 1024^2, one thread, side by side:
+  568 -> 136 ms CPU (medians of 4 at load ~25); of the 136, the frame and the light loop
+  (:func:`techniques._bump.mapped_frame`, :func:`techniques.common.shade_delta`) are about 60 %.
+  Where the material has a height or normal map (Figure 11's bump mapping), the normal comes from a
+  tangent-space normal map baked at ``normal_resolution`` in ``normal_encoding`` and filtered
+  bilinearly (:mod:`techniques._bump`, as ``bump_blinn_phong``), not from the G-buffer's exactly
+  perturbed normal: the filtering of normal maps that §6.3.2 cautions about is part of the error.
+  Bilinear filtering blends parameters, not BRDFs, between texels (the paper's, and the survey's caveat on
   filtering non-linear data). No shadows.
 
 Knob ``lobes`` (1, 2, 3): the fit error per lobe count is in the state (``fit_error``).
@@ -49,16 +61,24 @@ Knob ``lobes`` (1, 2, 3): the fit error per lobe count is in the state (``fit_er
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import torch
 
 from shadelab import brdf as brdf_module
+from shadelab.brdf.base import INV_PI
+from shadelab.brdf.lafortune import _LOG_MAX
 from shadelab.brdf.texture import ImageTexture, Texture
 from shadelab.schema import Integer, Nullable, String
 
+from . import _fused
 from ._bump import ENCODINGS, fit_directions, fit_lafortune, mapped_frame, normal_maps, texel_centres
+from ._chunk import chunked
 from .common import delta_light_reason, shade_delta
 from .registry import Technique, param, register
+
+__all__ = ["McAllisterSBRDF", "Params", "fit_object", "own_resolution", "pixel_parameters", "sample_material",
+           "texel_stack"]
 
 PROCEDURAL_RESOLUTION = 64
 
@@ -132,6 +152,107 @@ def fit_object(material, resolution: int, lobes: int) -> dict:
             "resolution": R}
 
 
+_TEXEL_KEYS = ("kd", "rho", "c", "n")
+
+
+def texel_stack(state_obj: dict) -> torch.Tensor:
+    """The SBRDF textures of one object (:func:`fit_object`) as one ``[R, R, 3 + 7L]`` float32 image:
+    k_d (3), then rho (3 per lobe), c (3 per lobe), n (1 per lobe), so that one bilinear lookup reads
+    every parameter (per channel the same arithmetic as a lookup of each texture alone)."""
+    rho, c, n = state_obj["rho"], state_obj["c"], state_obj["n"]
+    parts = [state_obj["kd"]] + [rho[i] for i in range(rho.shape[0])] + [c[i] for i in range(c.shape[0])] \
+        + [n[i] for i in range(n.shape[0])]
+    return torch.cat(parts, -1)
+
+
+def pixel_parameters(state_obj: dict, uv: torch.Tensor | None, dtype: torch.dtype) -> torch.Tensor:
+    """The Lafortune parameters of :func:`texel_stack`'s channels per pixel, planar: ``[3 + 7L, n]`` in
+    ``dtype`` (uv ``[n, 2]``, bilinear with repeat as :class:`ImageTexture`); ``[3 + 7L, 1]`` for a
+    one-texel texture (every lookup of it is its texel, exactly)."""
+    stack = texel_stack(state_obj).to(dtype)
+    if stack.shape[:2] == (1, 1):
+        return stack.reshape(-1, 1)
+    texture = ImageTexture(stack)
+    out = torch.empty(stack.shape[-1], uv.shape[0], dtype=dtype)
+    for s in chunked(uv.shape[0]):                  # the lookup's [n, 3 + 7L] temporaries a block at a time
+        out[:, s] = texture.sample(uv[s].to(dtype)).t()
+    return out
+
+
+class _Lobes:
+    """The Lafortune lobes of :mod:`shadelab.brdf.lafortune` (survey Eq. 33-35) fused on planar columns,
+    for one object's pixels and every light of a frame: the per-view part (unit axes a_i and log s_i,
+    ``Lafortune._axes``) once, the per-light part (``Lafortune._lobe_values`` and the sum of the terms)
+    per light, both in blocks of pixels (:func:`techniques._chunk.chunked`). The same formulas and
+    order per lane as ``Lafortune.eval``, so images agree to rounding (float32 ~2e-7 of the image's
+    maximum, float64 ~5e-16), without its ``[N, L, 3]`` temporaries or the per-light axes."""
+
+    def __init__(self, params: torch.Tensor, wo: torch.Tensor):
+        """params ``[3 + 7L, n or 1]`` (:func:`pixel_parameters`), wo ``[n, 3]`` local (the frame's)."""
+        self.P = params
+        self.L = (params.shape[0] - 3) // 7
+        self.per_pixel = params.shape[1] != 1
+        n = wo.shape[0]
+        self.wo_pos = wo[:, 2] > 0
+        self.axes = torch.empty(self.L, 4, n, dtype=wo.dtype)           # a_x, a_y, a_z, log s per lobe
+        for s in chunked(n):
+            self._axes(wo[s], self.wo_pos[s], self.params(s), self.axes[:, :, s])
+
+    def params(self, s: slice) -> torch.Tensor:
+        return self.P[:, s] if self.per_pixel else self.P
+
+    def _axes(self, wo, wo_pos, P, out):
+        """``Lafortune._axes`` on a block: wo ``[m, 3]`` (z where wo_z <= 0, as its sanitised pair) ->
+        ``out`` ``[L, 4, m]``: the unit lobe axes (0 where s = 0) and log s (-inf where s = 0)."""
+        L, dtype = self.L, wo.dtype
+        tiny = torch.finfo(dtype).tiny
+        w = _fused.planar(wo)
+        w[0].masked_fill_(~wo_pos, 0.0)
+        w[1].masked_fill_(~wo_pos, 0.0)
+        w[2].masked_fill_(~wo_pos, 1.0)
+        w2 = w * w
+        v2 = (w2[0] + w2[1] + w2[2]).clamp_min_(tiny)
+        for i in range(L):
+            c = P[3 + 3 * L + 3 * i: 6 + 3 * L + 3 * i]                 # [3, m or 1]
+            u = c * w
+            s = torch.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+            torch.div(u, s.clamp_min(tiny), out=out[i, :3])
+            e = (c - 1.0) * (c + 1.0) * w2
+            excess = e[0].add_(e[1]).add_(e[2]).div_(v2)
+            logs = out[i, 3]
+            torch.log1p(excess.clamp_min(-0.5), out=logs).mul_(0.5)
+            low = excess <= -0.5
+            if bool(low.any()):                      # s^2 < |v|^2 / 2: log(|c o v| / |v|), exact there
+                logs.copy_(torch.where(low, torch.log(s.clamp_min(tiny)) - 0.5 * torch.log(v2), logs))
+            logs.masked_fill_(~(s > 0), -math.inf)
+
+    def __call__(self, wi: torch.Tensor) -> torch.Tensor:
+        """f_r cos(theta_i) ``[n, 3]`` of the fitted Lafortune BRDF at local wi ``[n, 3]`` (0 where wi_z <= 0
+        or wo_z <= 0)."""
+        n, L = wi.shape[0], self.L
+        out = torch.empty(n, 3, dtype=wi.dtype)
+        for s in chunked(n):
+            P, axes = self.params(s), self.axes[:, :, s]
+            w = _fused.planar(wi[s])
+            cos_i = w[2]
+            valid = (cos_i > 0) & self.wo_pos[s]
+            acc = P[0:3] * (cos_i * INV_PI)                              # [3, m]
+            for i in range(L):
+                a = axes[i]
+                d = a[:3] - w
+                d.mul_(d)
+                d2 = d[0].add_(d[1]).add_(d[2])
+                # log1p(-min(d2 / 2, 1)) = log(a.l); d2 >= 2 (a.l <= 0) gives -inf, so the lobe's 0
+                val = torch.log1p(d2.mul_(0.5).clamp_(max=1.0).neg_())
+                val.add_(a[3]).mul_(P[3 + 6 * L + i]).clamp_(max=_LOG_MAX).exp_().mul_(cos_i)
+                acc.addcmul_(P[3 + 3 * i: 6 + 3 * i], val)
+            bits = _fused.lit_bits(valid, acc.dtype)
+            for k in range(3):
+                _fused.keep(acc[k], bits)
+            out[s] = acc.t()
+        return out
+
+
 @register("mcallister_sbrdf")
 class McAllisterSBRDF(Technique):
     """McAllister et al.'s SBRDF: k_d and 1-3 Lafortune lobes fitted per texel to the scene's own spatially varying
@@ -179,18 +300,28 @@ class McAllisterSBRDF(Technique):
                 "lobes_n": torch.stack([look(state_obj["n"][i]) for i in range(L)], 1)}
 
     def shade(self, gbuffer, scene, state):
-        """``[B, H, W, 3]`` radiance in gb's dtype, 0 on the background (no shadows)."""
+        """``[B, H, W, 3]`` radiance in gb's dtype, 0 on the background (no shadows): the fitted lobes of
+        each object by :class:`_Lobes` (the parameters read once per pixel, the per-view part once per
+        frame), the frame and light loop :func:`techniques.common.shade_delta`'s."""
         px = gbuffer.pixels()
         dtype = gbuffer.dtype
-        model = brdf_module.get("lafortune")
+        present = list(px.objects())
         groups = []
-        for k, sel in px.objects():
-            groups.append((sel, self.lobe_params(state["objects"][str(k)], px.uv[sel], dtype)))
+        for k, sel in present:
+            st = state["objects"][str(k)]
+            index = slice(None) if len(present) == 1 else sel.nonzero().flatten()
+            uv = None if st["kd"].shape[:2] == (1, 1) else px.uv[index]
+            groups.append((index, pixel_parameters(st, uv, dtype)))
+        lobes: list = []
 
         def term(wi_l, wo_l, lit):
+            if not lobes or lobes[0] is not wo_l:               # the per-view part, once per frame
+                lobes[:] = [wo_l] + [_Lobes(params, wo_l[index]) for index, params in groups]
+            if len(groups) == 1 and isinstance(groups[0][0], slice):
+                return lobes[1](wi_l)
             f = torch.zeros(px.count, 3, dtype=dtype)
-            for sel, params in groups:
-                f[sel] = model.eval(wi_l[sel], wo_l[sel], params)
+            for (index, _), lob in zip(groups, lobes[1:]):
+                f.index_copy_(0, index, lob(wi_l.index_select(0, index)))
             return f
 
         return px.scatter(shade_delta(gbuffer, scene, term, frame=mapped_frame(gbuffer, scene, state["maps"])))

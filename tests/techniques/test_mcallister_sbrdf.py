@@ -229,10 +229,11 @@ def test_analytic_gauss_newton_system_matches_central_differences():
         return ((torch.bmm(A.transpose(1, 2), xs) - gt) * (sw / nrm2.sqrt()[:, None])[..., None]).reshape(T, -1)
 
     cols = _bump._columns(theta, L, x, cos_i[None] * sw)
-    xs, loss, system, es, As = _bump._colours(cols, diffuse * sw[:, None, :], gt * sw[..., None], nrm2)
-    JtJ, Jtr = _bump._gauss_newton(theta, L, x, cols, xs, system, es, As, nrm2)
+    gs = gt * sw[..., None]
+    xs, loss, system, As = _bump._colours(cols, diffuse * sw[:, None, :], gs, nrm2)
+    JtJ, Jtr = _bump._gauss_newton(theta, L, x, cols, xs, system, As, gs, nrm2)
     r = residual(theta)
-    assert torch.allclose((r * r).sum(1), loss, rtol=1e-12)
+    assert torch.allclose((r * r).sum(1), loss, rtol=1e-12)          # the normal equations' loss, explicit
     jac = []
     for p in range(theta.shape[1]):
         h = 1e-6 * max(1.0, float(theta[:, p].abs().max()))
@@ -279,3 +280,97 @@ def test_grid_start_from_the_normal_equations_picks_the_explicit_ranking_candida
         a = _bump._best_new_lobe(old, x, cos_i, diffuse, target, w2, margin=math.inf)
         b = _bump._best_new_lobe(old, x, cos_i, diffuse, target, w2)
         assert torch.equal(a[0], b[0]) and torch.equal(a[1], b[1])
+
+
+def test_normal_equation_loss_equals_the_explicit_residual_and_stays_exact_near_zero():
+    """_colours takes the loss from the normal equations (g.g - 2 x.b + x.Gx) and from the explicit
+    residual below _EXPLICIT_LOSS: against the explicit residual of the same colours, to 1e-12 relative
+    on distinct texels (loss ~0.1), and equal to the explicit one (~2e-20, the ridge of _nnls) on a target that the
+    columns reproduce (where the normal equations alone would leave ~1e-16 of rounding)."""
+    import math
+    g, wi, wo = _targets(4)
+    gt = g.to(torch.float64)
+    T, L = gt.shape[0], 2
+    x, cos_i = wo * wi, wi[:, 2]
+    diffuse = (cos_i / math.pi)[None, None, :]
+    theta = torch.tensor([-1.1, -0.9, 1.0, -0.5, -0.7, 1.2, math.log(40.0), math.log(4.0)],
+                         dtype=torch.float64).repeat(T, 1)
+    c, logn = _bump._split(theta, L)
+    exact = (0.2 * diffuse[0, 0] + 0.05 * _bump._basis(c, logn, x, cos_i)[0][:, 0])[..., None].expand(T, -1, 3)
+    for target, rel in ((gt, 1e-12), (exact.contiguous(), None)):
+        w2 = 1.0 / (_bump._luminance(target) ** 2 + _bump._WEIGHT_EPS)
+        sw = w2.sqrt()
+        gs = target * sw[..., None]
+        nrm2 = (gs * gs).sum((1, 2))
+        cols = _bump._columns(theta, L, x, cos_i[None] * sw)
+        xs, loss, _system, As = _bump._colours(cols, diffuse * sw[:, None, :], gs, nrm2)
+        es = torch.bmm(As.transpose(1, 2), xs) - gs
+        explicit = (es * es).sum((1, 2)) / nrm2
+        if rel is not None:
+            assert (loss > 1e-3).all() and torch.allclose(loss, explicit, rtol=rel, atol=0.0)
+        else:
+            assert torch.equal(loss, explicit) and (loss >= 0).all() and (loss < 1e-18).all(), loss
+
+
+def _fused_against_the_brdf_module(scene, tech, state, size: int = 40):
+    """The fused kernel (:class:`techniques.mcallister_sbrdf._Lobes`) against the same pixels shaded by
+    ``Lafortune.eval`` on :meth:`McAllisterSBRDF.lobe_params` (the kernel before it was fused), float32
+    and float64: max |difference| over the image's maximum."""
+    from shadelab.brdf import get
+    from techniques.common import shade_delta
+    from techniques._bump import mapped_frame
+    out = {}
+    for dtype in (torch.float32, torch.float64):
+        gb = sl.rasterize(scene, size, size, dtype=dtype)
+        px = gb.pixels()
+        model = get("lafortune")
+        groups = [(sel, tech.lobe_params(state["objects"][str(k)], px.uv[sel], dtype)) for k, sel in px.objects()]
+
+        def term(wi_l, wo_l, lit):
+            f = torch.zeros(px.count, 3, dtype=dtype)
+            for sel, params in groups:
+                f[sel] = model.eval(wi_l[sel], wo_l[sel], params)
+            return f
+
+        old = px.scatter(shade_delta(gb, scene, term, frame=mapped_frame(gb, scene, state["maps"])))
+        new = tech.shade(gb, scene, state)
+        assert new.dtype == dtype and (new[~gb.mask] == 0).all()
+        out[dtype] = float((new - old).abs().max() / old.abs().max())
+    return out
+
+
+def test_fused_kernel_equals_the_brdf_modules_lafortune(probe):
+    """The fused per-pixel lobes (one bilinear lookup of every parameter, the per-view axes once, the
+    per-light part in pixel blocks) against ``Lafortune.eval`` on per-texture lookups: the probe's
+    64-texel checker SBRDF with 3 lobes (bilinear blends between texels, two lights), and one-texel
+    SBRDFs with 1 lobe on two objects, one of them bump-mapped through its normal map: float32 within
+    1e-6 of the image's maximum (measured ~2e-7), float64 within 1e-13 (measured ~5e-16)."""
+    scene, _gb, _ref, states = probe
+    tech = technique("mcallister_sbrdf", lobes=3)
+    err = _fused_against_the_brdf_module(scene, tech, states[3])
+    assert err[torch.float32] < 1e-6 and err[torch.float64] < 1e-13, err
+    spec = read_yaml(SCENES / "bump_plane.yaml")
+    spec["objects"].append({"name": "ball", "geometry": {"type": "sphere", "radius": 0.3, "subdivisions": 2},
+                            "transform": {"translate": [0.2, 0.35, 0.1]},
+                            "material": {"type": "ward", "kd": 0.2, "ks": 0.4, "alpha_x": 0.1, "alpha_y": 0.3}})
+    spec["cameras"] = spec["cameras"][:1]
+    scene = load(spec)
+    tech = technique("mcallister_sbrdf", lobes=1, normal_resolution=32)
+    err = _fused_against_the_brdf_module(scene, tech, tech.precompute(scene), size=24)
+    assert err[torch.float32] < 1e-6 and err[torch.float64] < 1e-13, err
+
+
+def test_texel_stack_holds_every_texture_in_order(probe):
+    """texel_stack: k_d, then rho, c and n per lobe, along the channels of one [R, R, 3 + 7L] image, and
+    pixel_parameters' bilinear lookup of it equals each texture's own lookup, channel for channel."""
+    from techniques.mcallister_sbrdf import pixel_parameters, texel_stack
+    st = probe[3][2]["objects"]["0"]
+    R = st["kd"].shape[0]
+    stack = texel_stack(st)
+    assert R > 1 and stack.shape == (R, R, 3 + 7 * 2)
+    assert torch.equal(stack[..., :3], st["kd"]) and torch.equal(stack[..., 3:6], st["rho"][0])
+    assert torch.equal(stack[..., 9:12], st["c"][0]) and torch.equal(stack[..., 16:17], st["n"][1])
+    uv = torch.rand(50, 2, dtype=torch.float64, generator=torch.Generator().manual_seed(3)) * 3 - 1
+    P = pixel_parameters(st, uv, torch.float64)
+    assert torch.equal(P[3 + 6 * 2 + 1], ImageTexture(st["n"][1].double()).sample(uv)[:, 0])
+    assert torch.equal(P[:3].t(), ImageTexture(st["kd"].double()).sample(uv))
