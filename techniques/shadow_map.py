@@ -84,6 +84,49 @@ def _corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return np.array([[(lo, hi)[i][0], (lo, hi)[j][1], (lo, hi)[k][2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
 
 
+def _axes(views: torch.Tensor):
+    """For world-to-light matrices ``[F, 4, 4]`` whose rotations are signed permutations (the cube
+    faces), per face and light axis (x, y, z) the world axis ``[F, 3]`` int64 and its sign ``[F, 3]``;
+    None for any other rotation."""
+    rot = views[:, :3, :3]
+    axis = rot.abs().argmax(-1)
+    sign = torch.gather(rot, 2, axis[..., None])[..., 0]
+    exact = (sign.abs() == 1).all() and (rot.abs().sum(-1) == 1).all()
+    return (axis, sign) if bool(exact) else None
+
+
+def _light_frame(entry: dict, x: torch.Tensor):
+    """World points ``x`` ``[N, 3]`` in the light's frame: (face ``[N]`` int64 or None for one map, depth
+    ``z`` along the face's axis, ``lx``, ``ly``) ``[N]``, x's dtype.
+
+    The face is the one of greatest depth (a cube map's dominant axis). The old form, every face's
+    ``views @ x`` (an ``[N, F, 3]`` product), is kept for maps whose rotations are not signed
+    permutations; for cube faces each coordinate is one signed world coordinate plus the translation,
+    which is what that product computes (its other terms are exact zeros), so the bits are the same."""
+    dtype = x.dtype
+    views = entry["views"]
+    axes = _axes(views) if views.shape[0] > 1 else None
+    if axes is None:
+        v = views.to(dtype)
+        local = torch.einsum("fij,nj->nfi", v[:, :3, :3], x) + v[:, :3, 3][None]   # [N, F, 3]
+        depth = -local[..., 2]
+        if views.shape[0] == 1:
+            return None, depth[:, 0], local[:, 0, 0], local[:, 0, 1]
+        face = depth.argmax(dim=1)
+        sel = torch.arange(x.shape[0])
+        return face, depth[sel, face], local[sel, face, 0], local[sel, face, 1]
+    axis, sign = axes
+    sign, shift = sign.to(dtype), views[:, :3, 3].to(dtype)                 # [F, 3]
+    depth = x.index_select(1, axis[:, 2]).mul_(sign[:, 2]).add_(shift[:, 2]).neg_()   # [N, F]
+    face = depth.argmax(dim=1)
+    z = depth.gather(1, face[:, None])[:, 0]
+    # the chosen face's x and y axes, signs and translations per point: [N, 2] each
+    ax = axis[:, :2].index_select(0, face)
+    coef = torch.cat([sign[:, :2], shift[:, :2]], 1).index_select(0, face)
+    xy = x.gather(1, ax).mul_(coef[:, :2]).add_(coef[:, 2:])
+    return face, z, xy[:, 0], xy[:, 1]
+
+
 @register("shadow_map")
 class ShadowMap(ShadowTechnique):
     """Williams' shadow map: a depth map from each light (cube map for point lights, fitted orthographic map for
@@ -145,49 +188,54 @@ class ShadowMap(ShadowTechnique):
         """Fraction of the filter's comparisons that find world points ``x`` ``[N, 3]`` lit, ``[N]``
         (x's dtype)."""
         dtype = x.dtype
-        views = entry["views"].to(dtype)                                      # [F, 4, 4]
-        local = torch.einsum("fij,nj->nfi", views[:, :3, :3], x) + views[:, :3, 3][None]   # [N, F, 3]
-        depth = -local[..., 2]                                                # along each face's axis
-        face = depth.argmax(dim=1) if views.shape[0] > 1 else torch.zeros(x.shape[0], dtype=torch.long)
-        sel = torch.arange(x.shape[0])
-        z = depth[sel, face]
-        lx, ly = local[sel, face, 0], local[sel, face, 1]
-        scale = entry["scale"].to(dtype)[face]
+        face, z, lx, ly = _light_frame(entry, x)
         if entry["kind"] == "point":
             zs = z.clamp_min(torch.finfo(dtype).tiny)
             u, v = lx / zs, ly / zs
         else:
-            u, v = lx / scale[:, 0], ly / scale[:, 1]
-        maps = entry["maps"].to(dtype)
+            scale = entry["scale"].to(dtype)[0]
+            u, v = lx / scale[0], ly / scale[1]
+        maps = entry["maps"]                                                  # [F, R, R] float32
         res = maps.shape[-1]
         col = (u + 1.0) * (0.5 * res) - 0.5                                   # continuous texel coordinates
         row = (1.0 - v) * (0.5 * res) - 0.5                                   # row 0 at the top (+v)
         col = torch.nan_to_num(col, nan=0.0).clamp(-1.0, res)
         row = torch.nan_to_num(row, nan=0.0).clamp(-1.0, res)
         bias = float(self.params.bias)
+        flat = maps.reshape(-1)
+        base = face * (res * res) if face is not None else None
 
         def lit(r: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
-            rr = r.clamp(0, res - 1)
-            cc = c.clamp(0, res - 1)                                          # clamp to the face's edge
-            return (z <= maps[face, rr, cc] + bias).to(dtype)
+            """The comparison at texel rows ``r``, columns ``c`` (int64, same shape as ``z`` or with a
+            last axis of k), clamped to the face's edge: bool."""
+            index = r.clamp(0, res - 1).mul_(res).add_(c.clamp(0, res - 1))
+            if base is not None:
+                index += base if index.dim() == 1 else base[:, None]
+            m = flat.take(index)
+            m = m.to(dtype) if dtype != m.dtype else m
+            return (z if index.dim() == 1 else z[:, None]) <= m.add_(bias)
 
         f = self.params.filter
         if f == "pcf2":
             r0, c0 = torch.floor(row), torch.floor(col)
             fr, fc = row - r0, col - c0
             r0, c0 = r0.long(), c0.long()
-            return ((1 - fr) * (1 - fc) * lit(r0, c0) + (1 - fr) * fc * lit(r0, c0 + 1)
-                    + fr * (1 - fc) * lit(r0 + 1, c0) + fr * fc * lit(r0 + 1, c0 + 1))
+            r1, c1 = r0 + 1, c0 + 1
+            gr, gc = 1 - fr, 1 - fc
+            # w00 l00 + w01 l01 + w10 l10 + w11 l11, in this order (the rounding of the sum); w l is w or 0
+            total = torch.where(lit(r0, c0), gr * gc, 0.0)
+            total += torch.where(lit(r0, c1), gr * fc, 0.0)
+            total += torch.where(lit(r1, c0), fr * gc, 0.0)
+            total += torch.where(lit(r1, c1), fr * fc, 0.0)
+            return total
         rn, cn = torch.round(row).long(), torch.round(col).long()
         if f == "nearest":
-            return lit(rn, cn)
+            return lit(rn, cn).to(dtype)
         k = {"pcf3": 3, "pcf5": 5}[f]
         h = k // 2
-        total = torch.zeros_like(z)
-        for dr in range(-h, h + 1):
-            for dc in range(-h, h + 1):
-                total = total + lit(rn + dr, cn + dc)
-        return total / (k * k)
+        offsets = torch.arange(-h, h + 1)
+        on = lit(rn[:, None] + offsets.repeat_interleave(k), cn[:, None] + offsets.repeat(k))   # [N, k^2]
+        return on.sum(1, dtype=dtype) / (k * k)                              # a count: exact in any order
 
     def shade(self, gbuffer, scene, state):
         """``[B, H, W, 3]`` radiance in the G-buffer's dtype: exact direct light times map visibility."""

@@ -186,6 +186,40 @@ def test_pcf_gives_fractional_visibility_and_lowers_the_boundary_error():
     assert e5 > ep
 
 
+def test_cube_faces_read_by_axis_equal_the_full_product_bit_for_bit(monkeypatch):
+    """The cube map's light frame by signed axes (each face coordinate one world coordinate times +-1
+    plus the translation) equals the general form (every face's ``views @ x``, an [N, 6, 3] product,
+    the face of greatest depth) bit for bit, in float32 and float64, and so do the visibilities of
+    every filter through it; a rotation that is no signed permutation takes the general form."""
+    from techniques import shadow_map as sm
+
+    scene = sl.load_scene(POINT)
+    gb = sl.rasterize(scene, 32, 24)
+    axes = sm._axes
+    entry = technique("shadow_map", resolution=32).precompute(scene)["lights"][0]
+    assert axes(entry["views"]) is not None
+    for dtype in (torch.float32, torch.float64):
+        x = gb.pixels().position.to(dtype)
+        g = torch.Generator().manual_seed(2)
+        x = torch.cat([x, (4 * torch.rand(500, 3, generator=g) - 2).to(dtype)])   # and points all around
+        for filt in ("nearest", "pcf2", "pcf5"):
+            tech = technique("shadow_map", resolution=32, filter=filt)
+            face, z, lx, ly = sm._light_frame(entry, x)
+            v = entry["views"].to(dtype)
+            local = torch.einsum("fij,nj->nfi", v[:, :3, :3], x) + v[:, :3, 3][None]
+            sel = torch.arange(x.shape[0])
+            assert torch.equal(face, (-local[..., 2]).argmax(1))
+            for got, want in ((z, -local[sel, face, 2]), (lx, local[sel, face, 0]), (ly, local[sel, face, 1])):
+                assert torch.equal(got, want)
+            fast = tech.visibility(entry, x)
+            monkeypatch.setattr(sm, "_axes", lambda views: None)
+            assert torch.equal(fast, tech.visibility(entry, x))
+            monkeypatch.setattr(sm, "_axes", axes)
+    skew = entry["views"].clone()
+    skew[:, :3, :3] *= 1 + 1e-12
+    assert axes(skew) is None                                    # not exactly +-1 and 0: the general form
+
+
 def test_batched_lookup_equals_a_per_pixel_loop():
     """An independent per-pixel Python loop (face by the dominant axis, texel coordinates, each filter's
     taps and weights written out) gives the batched kernel's visibility on sampled pixels."""

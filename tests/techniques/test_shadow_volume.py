@@ -60,15 +60,98 @@ def test_analytic_case_matches_the_shadowed_reference(path):
     assert shadowed.float().mean() > 0.03                     # there are shadows to get right
 
 
-def test_depth_pass_by_embree_equals_the_all_pairs_oracle():
-    """Embree's repeated casting (float32, restarted past each face) counts exactly what an independent
-    float64 test of every ray against every quad counts (measured: identical on every pixel)."""
+def test_depth_pass_equals_the_all_pairs_oracle():
+    """The tiled count (whole-tile decisions where a 1e-9 margin allows, the exact float64 test of each ray
+    at the rest) counts what an independent float64 Moller-Trumbore test of every ray against every
+    quad counts: measured identical on every pixel of both cameras (the Embree casting it replaced
+    differed from the oracle on 1 pixel of the bench scene at 256^2 and 24 at 1024^2)."""
     scene, gb, _ = probe()
     tech = technique("shadow_volume")
     st = tech.precompute(scene)
     fast, slow = tech.counts(gb, st)[0], tech.counts(gb, st, oracle=True)[0]
-    assert (fast != slow).float().mean() < 1e-3
+    assert (fast != slow).sum() == 0
     assert (fast >= 0).all()
+
+
+def test_quad_test_is_moller_trumbore_on_the_two_triangles():
+    """quad_planes' test (edge planes through the eye, the plane's depth) against the float64
+    Moller-Trumbore test of the quad's two triangles, on random convex planar quads and random rays from
+    one eye, in a random camera frame: the same answer for every pair but those within 1e-9 (relative)
+    of an edge or of the stop."""
+    g = torch.Generator().manual_seed(3)
+    F64 = torch.float64
+    eye = torch.tensor([0.1, -0.2, 0.3], dtype=F64)
+    # planar convex quads: a trapezoid in a random plane, extruded as the volumes are
+    a = torch.randn(200, 3, generator=g, dtype=F64)
+    b = a + 0.5 * torch.randn(200, 3, generator=g, dtype=F64)
+    light = torch.randn(3, generator=g, dtype=F64) * 3
+    da = (a - light) / (a - light).norm(dim=-1, keepdim=True)
+    db = (b - light) / (b - light).norm(dim=-1, keepdim=True)
+    entry = {"a": a, "b": b, "da": da, "db": db, "normal": torch.linalg.cross(da, b - a),
+             "weight": torch.ones(200, dtype=torch.int64)}
+    quads = sv.extrude(entry, 4.0)
+    q, _ = torch.linalg.qr(torch.randn(3, 3, generator=g, dtype=F64))
+    pl = sv.quad_planes(quads, entry["normal"], entry["weight"], eye, q.T)
+    d = torch.randn(2000, 3, generator=g, dtype=F64)
+    d = d / d.norm(dim=-1, keepdim=True)
+    tmax = 4.0 * torch.rand(2000, generator=g, dtype=F64)
+    cam = d @ q                                              # camera coordinates
+    front = cam[:, 2] > 0.05
+    d, tmax, cam = d[front], tmax[front], cam[front]
+    s = torch.stack([cam[:, 0] / cam[:, 2], cam[:, 1] / cam[:, 2], torch.ones_like(tmax)], 1)
+    edge = torch.einsum("qkc,nc->nqk", pl["G"], s)
+    plane = (s @ pl["N"].T) * (tmax * cam[:, 2])[:, None]
+    ours = (edge >= 0).all(-1) & (pl["C"][None] < plane)
+    tri = torch.cat([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]], 0)
+    hits = sv.ray_triangle_hits(eye.expand_as(d), d, tmax, tri)
+    theirs = hits[:, :200] | hits[:, 200:]
+    scale = pl["G"].norm(dim=-1)[None] * s.norm(dim=-1)[:, None, None]
+    close = ((edge.abs() < 1e-9 * scale).any(-1) | ((plane - pl["C"][None]).abs() < 1e-9 * plane.abs()))
+    assert ours.sum() > 100                                  # rays do cross quads
+    assert ((ours != theirs) & ~close).sum() == 0
+
+
+def test_large_volumes_counted_by_whole_tiles_equal_the_oracle(monkeypatch):
+    """A broad square occluder near a point light casts a volume whose side quads cover much of the
+    image, so that whole tiles are counted at once (asserted), at two cameras (one inside the volume);
+    rays grouped by their pixels and, without them, binned by screen point: the counts equal the
+    all-pairs oracle's on every pixel."""
+    spec = {"objects": [{"geometry": {"type": "plane", "size": 1.2}, "transform": {"translate": [0, 1.2, 0]},
+                         "material": {"type": "lambert", "kd": 0.5}},
+                        {"geometry": {"type": "sphere", "radius": 0.3, "subdivisions": 1},
+                         "transform": {"translate": [0.4, -0.2, 0.2]}, "material": {"type": "lambert", "kd": 0.7}},
+                        {"geometry": {"type": "plane", "size": 6}, "transform": {"translate": [0, -0.5, 0]},
+                         "material": {"type": "lambert", "kd": 0.6}}],
+            "lights": [{"type": "point", "position": [0.1, 2.0, 0.05], "intensity": [20, 20, 20]}],
+            "cameras": [{"position": [2.5, 0.6, 2.0], "look_at": [0, 0, 0], "fov_deg": 60},
+                        {"position": [0.1, 0.2, 0.1], "look_at": [1.5, -0.5, 1.0], "fov_deg": 70}]}
+    scene = sl.load_scene(spec)
+    gb = sl.rasterize(scene, 32, 24)
+    tech = technique("shadow_volume")
+    st = tech.precompute(scene)
+    whole = []
+    classify = sv._classify
+
+    def spy(*args):
+        out = classify(*args)
+        whole.append(int(out[0].numel()))
+        return out
+
+    monkeypatch.setattr(sv, "_classify", spy)
+    entry = st["lights"][0]
+    o, d, dist = tech.rays(gb)
+    tmax = dist - sv.STOP * st["extent"]
+    eyes = gb.camera_positions().double()
+    px = gb.pixels()
+    start = tech.eye_counts(st, entry, eyes)[px.batch]
+    assert int(start.max()) >= 1                             # the second eye lies in the volume
+    quads = sv.extrude(entry, 20.0)
+    want = sv.count_bruteforce(entry, quads, o, d, tmax, start)
+    by_pixel = sv.count_depth_pass(entry, quads, o, d, tmax, start, st["extent"], px.batch, eyes,
+                                   sv._pixel_cells(px.index, gb.height, gb.width))
+    assert sum(whole) >= 5                                   # measured: 7 whole-tile counts
+    binned = sv.count_depth_pass(entry, quads, o, d, tmax, start, st["extent"])
+    assert (by_pixel != want).sum() == 0 and (binned != want).sum() == 0
 
 
 def test_counts_equal_the_number_of_volumes_containing_the_point():
