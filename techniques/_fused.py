@@ -79,7 +79,7 @@ def _scaled(x: torch.Tensor, s) -> torch.Tensor:
 
 
 def kernel(position, shading_normal, geometric_normal, view, points, dirs, kd, ks, neg_half_n, c_n,
-           index=None, vis=None, eager: bool = True) -> torch.Tensor:
+           index=None, vis=None, eager: bool = True, clamp_normal=None) -> torch.Tensor:
     """The fused loop (see the module docstring): radiance ``[M, 3]`` in the inputs' dtype.
 
     ``position``, ``shading_normal``, ``geometric_normal``, ``view``: world ``[M, 3]`` (the view unit,
@@ -92,17 +92,21 @@ def kernel(position, shading_normal, geometric_normal, view, points, dirs, kd, k
     pixel, or, with ``index`` ``[M]`` (int64, each pixel's row), a table ``[K]`` read at ``index``.
     ``vis``: ``[M]`` visibility per light (points first, then directions) or None. ``eager``: contiguous
     columns and masks by :func:`keep` (eager torch); False: strided columns and ``torch.where``, for
-    torch.compile (:func:`compiled_kernel`), which fuses them into one loop.
+    torch.compile (:func:`compiled_kernel`), which fuses them into one loop. ``clamp_normal``: world
+    ``[M, 3]`` or None; given, each light is also multiplied by Kilgard's self-shadowing clamp
+    s = min(1, 8 max(n_0.l, 0)) on that (unperturbed) normal n_0 (survey §6.3.1, ``bump_blinn_phong``).
     """
     if eager:
         ns, ng, v = columns(shading_normal), columns(geometric_normal), columns(view)
         away = _dot(ns, v) <= 0                          # shading_frame's rule
         n = select_columns(away, ng, ns) if bool(away.any()) else ns
         p = tuple(position.unbind(-1))
+        n0 = None if clamp_normal is None else columns(clamp_normal)
     else:
         ns, ng, v, p = (tuple(x.unbind(-1)) for x in (shading_normal, geometric_normal, view, position))
         away = _dot(ns, v) <= 0
         n = tuple(torch.where(away, a, b) for a, b in zip(ng, ns))
+        n0 = None if clamp_normal is None else tuple(clamp_normal.unbind(-1))
     gathered = {}
 
     def at(x):
@@ -128,10 +132,12 @@ def kernel(position, shading_normal, geometric_normal, view, points, dirs, kd, k
             for k in range(3):
                 w[k].mul_(inv_r)                                         # wi, unit
             cos_n, cos_g = _dot(w, n), _dot(w, ng)
+            clamp = None if n0 is None else _dot(w, n0)
             h = [w[k].add_(v[k]) for k in range(3)]                      # l + v, in place of wi
         else:
             scale = None
             cos_n, cos_g = _dot(n, vec), _dot(ng, vec)
+            clamp = None if n0 is None else _dot(n0, vec)
             h = [torch.add(v[k], vec[k]) for k in range(3)]
         lit = contributes(front, cos_n, cos_g)                           # the hemisphere rule
         hz = _dot(h, n)
@@ -149,6 +155,10 @@ def kernel(position, shading_normal, geometric_normal, view, points, dirs, kd, k
         if vis is not None:
             spec.mul_(vis[i])
             diff.mul_(vis[i])
+        if clamp is not None:                                            # Kilgard: min(1, 8 max(n_0.l, 0))
+            clamp = clamp.mul_(8.0).clamp_(0.0, 1.0)
+            spec.mul_(clamp)
+            diff.mul_(clamp)
         # the mask covers eval's valid set too: wo.n > 0 where front-facing (n = n_s only where n_s.v > 0)
         if eager:
             bits = lit_bits(lit, diff.dtype)
@@ -205,16 +215,17 @@ def compile_cache_dir() -> Path:
 _COMPILED = {}
 
 
-def _compiled_entry(position, shading_normal, geometric_normal, view, points, dirs, table, index, vis):
+def _compiled_entry(position, shading_normal, geometric_normal, view, points, dirs, table, index, vis,
+                    clamp_normal=None):
     """:func:`kernel` (``eager=False``) with tensor arguments only, so that the compiled graph is keyed
     by shapes, not values: the vectors planar ``[3, M]``, ``points``, ``dirs`` ``[P, 6]``, ``[D, 6]``
     (position or direction, then colour), ``table`` ``[8, K]`` (read at ``index``) or ``[8, M]``
-    (``index`` None)."""
+    (``index`` None), ``clamp_normal`` planar ``[3, M]`` or None."""
     pts = [((r[0], r[1], r[2]), (r[3], r[4], r[5])) for r in points.unbind(0)]
     drs = [((r[0], r[1], r[2]), (r[3], r[4], r[5])) for r in dirs.unbind(0)]
     t = table.unbind(0)
     return kernel(position.t(), shading_normal.t(), geometric_normal.t(), view.t(), pts, drs, t[0:3], t[3:6],
-                  t[6], t[7], index, vis, eager=False)
+                  t[6], t[7], index, vis, eager=False, clamp_normal=None if clamp_normal is None else clamp_normal.t())
 
 
 def compiled_kernel():
@@ -231,14 +242,16 @@ def compiled_kernel():
 
 
 def blinn_phong_delta(position, shading_normal, geometric_normal, view, points, dirs, material, index=None,
-                      vis=None, compiled: bool | None = None) -> torch.Tensor:
+                      vis=None, compiled: bool | None = None, clamp_normal=None) -> torch.Tensor:
     """:func:`kernel` (eager) or :func:`compiled_kernel` (``compiled``; default :func:`compile_enabled`)
     on world ``[M, 3]`` tensors, in their dtype: radiance ``[M, 3]``. ``material``: ``(kd / pi, ks,
-    -N/2, c_N)`` and ``index`` as :func:`kernel` takes them; ``vis``: a list of ``[M]`` per light or None."""
+    -N/2, c_N)`` and ``index`` as :func:`kernel` takes them; ``vis``: a list of ``[M]`` per light or None;
+    ``clamp_normal``: Kilgard's clamp normal ``[M, 3]`` (world) or None (:func:`kernel`)."""
     kd, ks, nh, cn = material
     compiled = compile_enabled() if compiled is None else compiled
     if not compiled:
-        return _blocked_kernel(position, shading_normal, geometric_normal, view, points, dirs, material, index, vis)
+        return _blocked_kernel(position, shading_normal, geometric_normal, view, points, dirs, material, index, vis,
+                               clamp_normal)
     dtype, m = position.dtype, position.shape[0]
     # contiguous columns and per-pixel materials: strided or indirect loads would keep inductor from
     # vectorising the loop (its exp and log1p then run scalar, about six times slower)
@@ -254,7 +267,7 @@ def blinn_phong_delta(position, shading_normal, geometric_normal, view, points, 
             done[id(x)] = torch.index_select(x, 0, index, out=row) if index is not None else row.copy_(x)
     pts = torch.tensor([[*a, *b] for a, b in points], dtype=dtype).reshape(-1, 6)
     drs = torch.tensor([[*a, *b] for a, b in dirs], dtype=dtype).reshape(-1, 6)
-    return compiled_kernel()(*cols, pts, drs, table, None, vis)
+    return compiled_kernel()(*cols, pts, drs, table, None, vis, None if clamp_normal is None else planar(clamp_normal))
 
 
 #: Default blocks (:data:`techniques._chunk.DEFAULT_BLOCK`) per pass of the eager kernel: 2^18 pixels.
@@ -263,7 +276,8 @@ def blinn_phong_delta(position, shading_normal, geometric_normal, view, points, 
 BLOCKS_PER_PASS = 4
 
 
-def _blocked_kernel(position, shading_normal, geometric_normal, view, points, dirs, material, index, vis):
+def _blocked_kernel(position, shading_normal, geometric_normal, view, points, dirs, material, index, vis,
+                    clamp_normal=None):
     """The eager :func:`kernel` over blocks of :data:`BLOCKS_PER_PASS` default blocks of pixels, so that its
     column temporaries stay in cache (at 1024^2 the whole image's columns do not: one pass took 8x the
     time of a 512^2 pass for 4x the pixels); per pixel the same arithmetic, so the same bits. Arguments
@@ -272,7 +286,8 @@ def _blocked_kernel(position, shading_normal, geometric_normal, view, points, di
     m = position.shape[0]
     size = BLOCKS_PER_PASS * block_size()
     if m <= size:
-        return kernel(position, shading_normal, geometric_normal, view, points, dirs, *material, index, vis)
+        return kernel(position, shading_normal, geometric_normal, view, points, dirs, *material, index, vis,
+                      clamp_normal=clamp_normal)
     out = torch.empty(m, 3, dtype=position.dtype, device=position.device)
 
     def cut(x, s):
@@ -281,7 +296,8 @@ def _blocked_kernel(position, shading_normal, geometric_normal, view, points, di
     for s in chunked(m, size):
         kd, ks, nh, cn = ((tuple(cut(x, s) for x in e) if isinstance(e, tuple) else cut(e, s)) for e in material)
         out[s] = kernel(position[s], shading_normal[s], geometric_normal[s], view[s], points, dirs, kd, ks, nh, cn,
-                        None if index is None else index[s], None if vis is None else [v[s] for v in vis])
+                        None if index is None else index[s], None if vis is None else [v[s] for v in vis],
+                        clamp_normal=None if clamp_normal is None else clamp_normal[s])
     return out
 
 

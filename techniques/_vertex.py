@@ -9,7 +9,9 @@ Everything here works on the scene's vertices, all objects concatenated in scene
   the vertex's uv) under the point and directional lights, per camera (local viewer: the view vector
   from each eye to the vertex), through the one light loop (:func:`techniques.common.light_loop`) with
   the hemisphere rule applied at the vertex with its vertex normal (a vertex has no geometric normal:
-  the vertex normal stands for both n_s and n_g), and an optional visibility per (light, vertex);
+  the vertex normal stands for both n_s and n_g), and an optional visibility per (light, vertex); where
+  every material is ``blinn_phong``, the fused sum of :func:`techniques.common.blinn_phong_sum` on the
+  vertex normals instead (in float64, then the requested dtype; issue 14);
 - :func:`interpolate_per_camera`: Gouraud interpolation of per-camera vertex values ``[B, V, 3]`` with
   the G-buffer's exact barycentrics, each pixel taking its own camera's values, ``[N, 3]``.
 
@@ -29,7 +31,7 @@ from shadelab.brdf.shading import Frame
 from shadelab.raster.surface import SceneArrays
 from shadelab.geometry.frames import tangent_frame
 
-from .common import eval_scene_brdf, light_loop
+from .common import blinn_phong_group_columns, blinn_phong_sum, eval_scene_brdf, light_loop
 
 __all__ = ["VertexSurface", "vertex_surface", "vertex_groups", "vertex_direct", "interpolate_per_camera",
            "front_facing_pixels"]
@@ -79,13 +81,15 @@ def vertex_groups(scene, vs: VertexSurface, dtype: torch.dtype) -> list[tuple[sl
 
 
 def vertex_direct(scene, eyes: torch.Tensor | None, dtype: torch.dtype, visibility=None,
-                  vs: VertexSurface | None = None) -> torch.Tensor:
+                  vs: VertexSurface | None = None, fused: bool = True) -> torch.Tensor:
     """Direct radiance of the point and directional lights at every vertex, per camera.
 
     ``eyes`` ``[B, 3]`` world eye positions (local viewer), or None for a view-independent evaluation
     with wo = the vertex normal (exact for Lambertian materials): then the result has B = 1.
     ``visibility(light_index, wi [V, 3] float64, dist [V]) -> [V]`` in [0, 1], or None (unshadowed).
-    Returns ``[B, V, 3]`` in ``dtype``.
+    Returns ``[B, V, 3]`` in ``dtype``. ``fused``: where every material is ``blinn_phong``, the fused
+    Blinn-Phong sum (:func:`techniques.common.blinn_phong_sum`, float64, then ``dtype``); False: always
+    the generic light loop with each material's ``eval`` (its oracle in tests/techniques/test_opengl_gouraud.py).
     """
     vs = vs or vertex_surface(scene)
     frame = vs.frame(dtype)
@@ -106,8 +110,12 @@ def vertex_direct(scene, eyes: torch.Tensor | None, dtype: torch.dtype, visibili
             seen[i] = visibility(i, wi, dist)
         return seen[i]
 
-    term = lambda wi_l, wo_l, lit: eval_scene_brdf(groups, wi_l, wo_l)           # noqa: E731
     vis = once if visibility is not None else None
+    if fused and all(o.material.model == "blinn_phong" for o in scene.objects):
+        material, _ = blinn_phong_group_columns(vertex_groups(scene, vs, torch.float64), vs.count, torch.float64)
+        return torch.stack([blinn_phong_sum(scene, pos, vs.normal, vs.normal, wo, material, visibility=vis).to(dtype)
+                            for wo in wo_list])
+    term = lambda wi_l, wo_l, lit: eval_scene_brdf(groups, wi_l, wo_l)           # noqa: E731
     return torch.stack([light_loop(scene, pos, frame, vs.normal, wo, term, vis, dtype)
                         for wo in wo_list])
 

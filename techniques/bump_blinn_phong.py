@@ -50,7 +50,8 @@ from shadelab.brdf.shading import shading_frame
 from shadelab.schema import Integer, String
 
 from ._bump import ENCODINGS, encode_normals, mapped_normals, normal_map, normal_maps  # noqa: F401 (public here too)
-from .common import delta_light_reason, eval_scene_brdf, model_reason, object_groups, shade_delta
+from .common import (blinn_phong_columns, blinn_phong_sum, delta_light_reason, eval_scene_brdf, model_reason,
+                     object_groups, shade_delta)
 from .registry import Technique, param, register
 
 SELF_SHADOW = ("kilgard", "step")
@@ -104,7 +105,20 @@ class BumpBlinnPhong(Technique):
         return mapped_normals(gbuffer, scene, state["maps"])
 
     def shade(self, gbuffer, scene, state):
-        """``[B, H, W, 3]`` radiance in gb's dtype, 0 on the background (no shadows from geometry)."""
+        """``[B, H, W, 3]`` radiance in gb's dtype, 0 on the background (no shadows from geometry): the
+        fused Blinn-Phong light sum (:func:`techniques.common.blinn_phong_sum`) on the bumped normal,
+        with Kilgard's clamp on the unperturbed one; :meth:`shade_loop` is the same sum by the generic
+        light loop (the oracle of tests/techniques/test_bump_blinn_phong.py)."""
+        px = gbuffer.pixels()
+        bumped, n, _t = self.perturbed_normals(gbuffer, scene, state)
+        material, index = blinn_phong_columns(scene, px, gbuffer.dtype)
+        total = blinn_phong_sum(scene, px.position, bumped, px.geometric_normal, px.view, material, index,
+                                clamp_normal=n if self.params.self_shadow == "kilgard" else None)
+        return px.scatter(total)
+
+    def shade_loop(self, gbuffer, scene, state):
+        """:meth:`shade` by :func:`techniques.common.shade_delta` with ``blinn_phong``'s ``eval`` in the
+        bumped normal's frame and Kilgard's clamp as a visibility: ``[B, H, W, 3]`` in gb's dtype."""
         px = gbuffer.pixels()
         dtype = gbuffer.dtype
         bumped, n, t = self.perturbed_normals(gbuffer, scene, state)

@@ -11,7 +11,11 @@ only its own f_r cos(theta_i) (a ``term``), and the shadow techniques their visi
 :func:`direct_delta` is the loop with the exact BRDF; where every material is ``blinn_phong`` it runs
 the same sum fused (:mod:`techniques._fused`: structure-of-arrays columns, one pass per light, no
 tangent frame; torch.compile'd with ``SHADELAB_COMPILE=1``), checked against this loop and the BRDF
-module's ``eval`` in tests/techniques/test_common.py (issue 14, goal 2).
+module's ``eval`` in tests/techniques/test_common.py (issue 14, goal 2). The same fused sum serves any
+points with the caller's own normal (:func:`blinn_phong_sum`: ``bump_blinn_phong``'s bumped normal with
+Kilgard's clamp, ``_vertex``'s vertex normals). :func:`world_light_sum` is the loop without a tangent
+frame for terms of world dot products (the isotropic table techniques), and :func:`layered_tables` /
+:func:`lookup_layers` read one table per object in one gather per tap (``_tables.lookup_2d``'s values).
 """
 
 from __future__ import annotations
@@ -25,9 +29,8 @@ from shadelab.brdf.shading import Frame, contributes, dot, front_facing, shading
 
 from . import _fused
 
-__all__ = ["diffuse_image", "pixel_frame", "object_groups", "eval_scene_brdf", "delta_lights", "light_loop", "shade_delta",
-           "direct_delta",
-           "blinn_phong_columns", "has_environment", "environment_of", "environment_sh", "environment_reason", "material_key", "distinct_materials",
+__all__ = ["diffuse_image", "pixel_frame", "object_groups", "indexed_groups", "eval_scene_brdf", "delta_lights", "light_loop", "shade_delta",
+           "direct_delta", "world_light_sum", "layered_tables", "lookup_layers", "blinn_phong_sum", "blinn_phong_columns", "blinn_phong_group_columns", "has_environment", "environment_of", "environment_sh", "environment_reason", "material_key", "distinct_materials",
            "models_of", "model_reason", "delta_light_reason", "area_light_reason", "DELTA_LIGHT_TYPES"]
 
 
@@ -57,7 +60,7 @@ def _covers(sel, n: int) -> bool:
     return sel.numel() == n and (n == 0 or (int(sel[0]) == 0 and int(sel[-1]) == n - 1))
 
 
-def _indexed(groups, n: int) -> list:
+def indexed_groups(groups, n: int) -> list:
     """``groups`` with their bool masks as index tensors (computed once, for a loop over lights), or
     with the selection ``slice(None)`` where one group is every point."""
     if len(groups) == 1 and _covers(groups[0][0], n):
@@ -195,9 +198,84 @@ def direct_delta(gb, scene, visibility=None, lights: list | None = None, fused: 
     px = gb.pixels()
     if fused and all(o.material.model == "blinn_phong" for o in scene.objects):
         return _blinn_phong_direct(gb, scene, visibility, lights)
-    groups = _indexed(object_groups(scene, px, gb.dtype), px.count)
+    groups = indexed_groups(object_groups(scene, px, gb.dtype), px.count)
     return shade_delta(gb, scene, lambda wi_l, wo_l, lit: eval_scene_brdf(groups, wi_l, wo_l), visibility,
                        lights=lights)
+
+
+def world_light_sum(scene, position: torch.Tensor, n: torch.Tensor, geometric_normal: torch.Tensor,
+                    wo: torch.Tensor, term, lights: list | None = None) -> torch.Tensor:
+    """:func:`light_loop` without a tangent frame, for terms that need world dot products only (isotropic
+    BRDFs; the tangent for an anisotropic one is the caller's): ``[M, 3]`` in ``n``'s dtype.
+
+    ``sum_i where(contributes(front, n.wi_i, n_g.wi_i), term(wi_i, cos_n_i, lit_i) * E_i, 0)`` with
+    ``(wi_i, E_i) = incident(light_i, position)`` (world, ``[M, 3]``, in ``position``'s dtype) over the
+    point and directional lights (``lights``, or the scene's own); ``n`` the hemisphere rule's normal
+    (:func:`shadelab.brdf.shading.rule_normal`), ``wo`` unit towards the eye, world ``[M, 3]``.
+    ``term(wi [M, 3], cos_n [M], lit [M]) -> [M, 3]`` (f_r cos(theta_i), world, ``n``'s dtype); lanes
+    outside ``lit`` are dropped exactly as in :func:`light_loop` (so they may hold anything)."""
+    dtype = n.dtype
+    front = front_facing(geometric_normal, wo)
+    total = torch.zeros(position.shape[0], 3, dtype=dtype)
+    for light in delta_lights(scene) if lights is None else lights:
+        wi, irradiance, _ = incident(light, position)
+        wi = wi.to(dtype)
+        cos_n = dot(n, wi)
+        lit = contributes(front, cos_n, dot(geometric_normal, wi))
+        value = term(wi, cos_n, lit).mul_(irradiance.to(dtype))
+        total += _fused.keep(value, _fused.lit_bits(lit, dtype)[:, None])
+    return total
+
+
+def layered_tables(tables: list[dict], dtype: torch.dtype) -> dict:
+    """Tables of :mod:`techniques._tables` of one shape and domain (one per object), dequantised into
+    one ``[K, R0, R1, ...]`` stack in ``dtype`` for :func:`lookup_layers`: ``{"data", "lo", "hi"}``.
+    Dequantising the texels once gives the very values a lookup's taps read (texture.dequantize)."""
+    from shadelab.brdf.texture import dequantize
+
+    first = tables[0]
+    if any(t["data"].shape != first["data"].shape or t["lo"] != first["lo"] or t["hi"] != first["hi"]
+           for t in tables):
+        raise ValueError("layered tables need one shape and one domain")
+    data = torch.stack([dequantize(t["data"], dtype, t["scale"], t["offset"]) for t in tables])
+    return {"data": data, "lo": list(first["lo"]), "hi": list(first["hi"])}
+
+
+def _taps(s: torch.Tensor, count: int):
+    """:func:`shadelab.brdf.texture.taps_1d` (clamp, linear) at texel indices ``s`` ``[M]``: (i0, i1, w)."""
+    s = torch.nan_to_num(s, nan=0.0).clamp_(0.0, float(count - 1))
+    i0 = torch.floor(s).clamp_(max=max(count - 2, 0)).long()
+    return i0, (i0 + 1).clamp_(max=count - 1), s.sub_(i0.to(s.dtype))
+
+
+def lookup_layers(stack: dict, x: torch.Tensor, y: torch.Tensor, layer: torch.Tensor | None = None) -> torch.Tensor:
+    """Bilinear lookup (clamp to edge) of a :func:`layered_tables` stack at (``x`` on axis 0, ``y`` on
+    axis 1) ``[M]``, each point in its ``layer`` ``[M]`` (int64; None: layer 0): ``[M]`` or ``[M, C]``.
+    The arithmetic of :func:`techniques._tables.lookup_2d` (texel coordinates, taps and lerps in the same
+    order, so the same values) with one flat gather per tap over every layer."""
+    data = stack["data"]
+    k, r0, r1 = data.shape[:3]
+    flat = data.reshape(k * r0 * r1, -1)
+    row = (x - stack["lo"][0]) / (stack["hi"][0] - stack["lo"][0]) * r0 - 0.5
+    col = (y - stack["lo"][1]) / (stack["hi"][1] - stack["lo"][1]) * r1 - 0.5
+    y0, y1, wy = _taps(row, r0)
+    x0, x1, wx = _taps(col, r1)
+    y0.mul_(r1)
+    y1.mul_(r1)
+    if layer is not None and k > 1:
+        base = layer * (r0 * r1)
+        y0.add_(base)
+        y1.add_(base)
+
+    def tap(a, b):
+        return torch.index_select(flat, 0, torch.add(a, b))
+
+    a, b, c, d = tap(y0, x0), tap(y0, x1), tap(y1, x0), tap(y1, x1)
+    wx, wy = wx[:, None], wy[:, None]
+    top = b.sub_(a).mul_(wx).add_(a)
+    bottom = d.sub_(c).mul_(wx).add_(c)
+    out = bottom.sub_(top).mul_(wy).add_(top)
+    return out if data.dim() > 3 else out[:, 0]
 
 
 def blinn_phong_columns(scene, px, dtype: torch.dtype) -> tuple:
@@ -234,25 +312,65 @@ def blinn_phong_columns(scene, px, dtype: torch.dtype) -> tuple:
 def _blinn_phong_direct(gb, scene, visibility, lights) -> torch.Tensor:
     """:func:`direct_delta` of a scene of ``blinn_phong`` materials through :mod:`techniques._fused`."""
     px = gb.pixels()
-    dtype = gb.dtype
+    material, index = blinn_phong_columns(scene, px, gb.dtype)
+    return blinn_phong_sum(scene, px.position, px.shading_normal, px.geometric_normal, px.view, material, index,
+                           visibility, lights)
+
+
+def blinn_phong_sum(scene, position, shading_normal, geometric_normal, view, material, index=None,
+                    visibility=None, lights: list | None = None, clamp_normal=None) -> torch.Tensor:
+    """The fused Blinn-Phong light sum (:func:`techniques._fused.blinn_phong_delta`) at any points ``[M]``
+    (pixels, vertices) with the caller's normals: radiance ``[M, 3]`` in ``position``'s dtype.
+
+    World ``[M, 3]`` each: ``position``, ``shading_normal`` (the BRDF's normal before the hemisphere
+    rule: the G-buffer's, a technique's bumped one, a vertex normal), ``geometric_normal`` (the rule's
+    n_g), ``view`` (unit, towards the eye). ``material``, ``index``: :func:`blinn_phong_columns` or
+    :func:`blinn_phong_group_columns`. ``visibility(light_index, wi [M, 3], dist [M]) -> [M]`` as in
+    :func:`light_loop`; ``lights`` instead of the scene's own; ``clamp_normal`` ``[M, 3]``: Kilgard's
+    self-shadowing clamp min(1, 8 max(n_0.l, 0)) on it per light (``bump_blinn_phong``), or None.
+    The same sum as :func:`light_loop` with ``blinn_phong``'s ``eval`` (tests/techniques/test_common.py)."""
+    dtype = position.dtype
     lights = delta_lights(scene) if lights is None else lights
     points = [(tuple(float(x) for x in lt.position), tuple(float(x) for x in lt.intensity))
               for lt in lights if isinstance(lt, PointLight)]
     dirs = [(tuple(-float(x) for x in lt.direction), tuple(float(x) for x in lt.irradiance))
             for lt in lights if isinstance(lt, DirectionalLight)]
     if len(points) + len(dirs) != len(lights):
-        raise TypeError("direct_delta takes point and directional lights only")
+        raise TypeError("the Blinn-Phong light sum takes point and directional lights only")
     vis = None
     if visibility is not None:                          # in the kernel's order: points, then directions
         order = [i for i, lt in enumerate(lights) if isinstance(lt, PointLight)] + \
                 [i for i, lt in enumerate(lights) if isinstance(lt, DirectionalLight)]
         vis = []
         for i in order:
-            wi, _, dist = incident(lights[i], px.position)
+            wi, _, dist = incident(lights[i], position)
             vis.append(visibility(i, wi, dist).to(dtype).contiguous())
-    material, index = blinn_phong_columns(scene, px, dtype)
-    return _fused.blinn_phong_delta(px.position, px.shading_normal, px.geometric_normal, px.view, points, dirs,
-                                    material, index, vis)
+    return _fused.blinn_phong_delta(position, shading_normal, geometric_normal, view, points, dirs,
+                                    material, index, vis, clamp_normal=clamp_normal)
+
+
+def blinn_phong_group_columns(groups, count: int, dtype: torch.dtype) -> tuple:
+    """:func:`blinn_phong_columns` of any points ``[count]`` from their groups (selection: a mask, an
+    index tensor or a slice; the ``blinn_phong`` BRDF; parameters ``{name: [n_k, C]}``, as
+    :func:`object_groups` or :func:`techniques._vertex.vertex_groups` give): ``(material, None)``, each
+    entry a float where one value serves every point, else a column ``[count]``."""
+    values = torch.empty(8, count, dtype=dtype)
+    for sel, _model, params in groups:
+        values[:, sel] = _blinn_phong_row(params, dtype).t()
+    cols = []
+    for col in values.unbind(0):
+        cols.append(float(col[0]) if count and bool((col == col[0]).all()) else col)
+    return (tuple(cols[0:3]), tuple(cols[3:6]), cols[6], cols[7]), None
+
+
+def _blinn_phong_row(P, dtype) -> torch.Tensor:
+    """``[n, 8]``: k_d / pi (3), k_s (3), -N/2, c_N of ``blinn_phong`` parameters ``{name: [n, C]}``."""
+    from shadelab.brdf.phong import blinn_phong_normalization
+
+    e = P["exponent"].to(dtype)
+    n = max(P["kd"].shape[0], P["ks"].shape[0], e.shape[0])
+    return torch.cat([(P["kd"].to(dtype) * (1.0 / torch.pi)).expand(n, 3), P["ks"].to(dtype).expand(n, 3),
+                      (-0.5 * e).expand(n, 1), blinn_phong_normalization(e).expand(n, 1)], dim=-1)
 
 
 def diffuse_image(gb, scene, irradiance: torch.Tensor) -> torch.Tensor:

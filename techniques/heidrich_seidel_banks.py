@@ -18,6 +18,12 @@ centres), bilinear with clamp to edge; ``precision`` (fp32 by default; fp16 and 
 by the table's maximum, c_N ~ sqrt(N / 8 pi)) as in :mod:`techniques._tables`. One table per object
 (its exponent); homogeneous ``banks`` materials only; point and directional lights, no shadows. The
 precompute reads materials only: moving a light reuses it (dynamic lighting).
+
+The kernel (issue 14): l.t, v.t and n.l are world dot products with the frame's tangent and normal
+(:func:`techniques.common.world_light_sum`; the same sums as the local coordinates), every object's table
+is one stack read by one gather per tap at the pixel's object (:func:`techniques.common.lookup_layers`),
+in passes of :data:`BLOCKS_PER_PASS` default blocks; :meth:`HeidrichSeidelBanks.shade_loop` is the
+per-object light loop it replaced, kept as its oracle (tests/techniques/test_heidrich_seidel_banks.py).
 """
 
 from __future__ import annotations
@@ -28,10 +34,16 @@ from dataclasses import dataclass
 import torch
 
 from shadelab.brdf import banks_normalization
+from shadelab.brdf.shading import dot
 from shadelab.schema import Integer
 
 from . import _tables as T
-from .common import delta_light_reason, model_reason, object_groups, shade_delta
+from ._chunk import block_size, chunked
+from .common import (delta_light_reason, layered_tables, lookup_layers, model_reason, object_groups, pixel_frame,
+                     shade_delta, world_light_sum)
+
+#: Default blocks (:data:`techniques._chunk.DEFAULT_BLOCK`) per pass of the kernel, as ``_fused``'s.
+BLOCKS_PER_PASS = 4
 from .registry import param, register
 
 
@@ -83,7 +95,34 @@ class HeidrichSeidelBanks(T.TableTechnique):
         return {"objects": objects}
 
     def shade(self, gbuffer, scene, state) -> torch.Tensor:
-        """Radiance ``[B, H, W, 3]`` (G-buffer dtype); world directions ``[N, 3]``, tangent from the G-buffer."""
+        """Radiance ``[B, H, W, 3]`` (G-buffer dtype); world directions ``[N, 3]``, tangent from the G-buffer
+        (the hemisphere rule's frame), as world dot products (module docstring)."""
+        px = gbuffer.pixels()
+        dtype = gbuffer.dtype
+        objects = state["objects"]
+        stack = layered_tables([o["table"] for o in objects], dtype)
+        params = [o.material.params_at(None, 1, dtype) for o in scene.objects]
+        kd = torch.cat([P["kd"].to(dtype).expand(1, 3) for P in params])             # [K, 3]
+        ks = torch.cat([P["ks"].to(dtype).expand(1, 3) for P in params])
+        frame = pixel_frame(px)
+        out = torch.empty(px.count, 3, dtype=dtype)
+        for s in chunked(px.count, BLOCKS_PER_PASS * block_size()):
+            layer = px.instance[s] if len(objects) > 1 else None
+            n, t, wo = frame.n[s], frame.t[s], px.view[s]
+            kd_s = kd if layer is None else kd.index_select(0, layer)
+            ks_s = ks if layer is None else ks.index_select(0, layer)
+            vt = dot(wo, t).clamp_(-1, 1)
+
+            def term(wi, nl, lit, t=t, vt=vt, layer=layer, kd_s=kd_s, ks_s=ks_s):
+                tab = lookup_layers(stack, dot(wi, t).clamp_(-1, 1), vt, layer)
+                return (kd_s * tab[:, 0:1] + ks_s * tab[:, 1:2]).mul_(nl.clamp_min(0.0)[:, None])
+
+            out[s] = world_light_sum(scene, px.position[s], n, px.geometric_normal[s], wo, term)
+        return px.scatter(out)
+
+    def shade_loop(self, gbuffer, scene, state) -> torch.Tensor:
+        """:meth:`shade` by :func:`techniques.common.shade_delta` in each pixel's local frame, per object,
+        through ``_tables.lookup_2d``: ``[B, H, W, 3]`` (the oracle of the kernel)."""
         px = gbuffer.pixels()
         dtype = gbuffer.dtype
         groups = object_groups(scene, px, dtype)

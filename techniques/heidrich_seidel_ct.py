@@ -28,6 +28,12 @@ Choices:
 - The diffuse term k_d/pi (n.l) and k_s are applied analytically per pixel (k_s is a constant of the
   homogeneous material); the light's irradiance and the hemisphere rule of :mod:`shadelab.brdf.shading`
   multiply the sum. No shadows.
+- The kernel (issue 14): n.l, n.v, n.h and h.l are world dot products with the hemisphere rule's normal
+  (an isotropic model needs no tangent frame: :func:`techniques.common.world_light_sum`), every object's
+  tables are one stack read by one gather per tap at the pixel's object (:func:`techniques.common.
+  lookup_layers`, the arithmetic of ``_tables.lookup_2d``), in passes of :data:`BLOCKS_PER_PASS`
+  default blocks; :meth:`HeidrichSeidelCT.shade_loop` is the per-object light loop it replaced, kept as
+  its oracle (tests/techniques/test_heidrich_seidel_ct.py).
 
 Homogeneous ``cook_torrance`` materials only (every object, no textured parameter); point and
 directional lights only. The precompute reads materials, never lights: a moving light reuses it.
@@ -41,13 +47,18 @@ from dataclasses import dataclass
 import torch
 
 from shadelab.brdf import CookTorrance, beckmann_d, smith_g1, smith_g1_over_cos
+from shadelab.brdf.shading import dot, rule_normal
 from shadelab.schema import Integer, String
 
 from . import _tables as T
-from .common import delta_light_reason, model_reason, object_groups, shade_delta
+from ._chunk import block_size, chunked
+from .common import (delta_light_reason, layered_tables, lookup_layers, model_reason, object_groups, shade_delta,
+                     world_light_sum)
 from .registry import param, register
 
 D_PARAMS = ("sqrt", "theta", "cos")
+#: Default blocks (:data:`techniques._chunk.DEFAULT_BLOCK`) per pass of the kernel, as ``_fused``'s.
+BLOCKS_PER_PASS = 4
 
 
 def d_coordinate(nh: torch.Tensor, d_param: str) -> torch.Tensor:
@@ -145,7 +156,45 @@ class HeidrichSeidelCT(T.TableTechnique):
         return {"objects": objects}
 
     def shade(self, gbuffer, scene, state) -> torch.Tensor:
-        """Radiance ``[B, H, W, 3]`` in the G-buffer's dtype; directions world ``[N, 3]``, local per pixel."""
+        """Radiance ``[B, H, W, 3]`` in the G-buffer's dtype; world ``[N, 3]`` directions and dot products
+        with the hemisphere rule's normal (module docstring)."""
+        px = gbuffer.pixels()
+        dtype = gbuffer.dtype
+        objects = state["objects"]
+        fd = layered_tables([o["fd"] for o in objects], dtype)
+        g = layered_tables([o["g"] for o in objects], dtype)
+        params = [o.material.params_at(None, 1, dtype) for o in scene.objects]
+        kd = torch.cat([P["kd"].to(dtype).expand(1, 3) for P in params])             # [K, 3]
+        ks = torch.cat([P["ks"].to(dtype).expand(1, 3) for P in params])
+        n = rule_normal(px.shading_normal, px.geometric_normal, px.view)
+        out = torch.empty(px.count, 3, dtype=dtype)
+        for s in chunked(px.count, BLOCKS_PER_PASS * block_size()):
+            layer = px.instance[s] if len(objects) > 1 else None
+            out[s] = self._kernel(scene, px.position[s], n[s], px.geometric_normal[s], px.view[s], layer, fd, g,
+                                  kd if layer is None else kd.index_select(0, layer),
+                                  ks if layer is None else ks.index_select(0, layer))
+        return px.scatter(out)
+
+    def _kernel(self, scene, position, n, geometric_normal, wo, layer, fd, g, kd, ks) -> torch.Tensor:
+        """:meth:`shade`'s sum over the lights at ``[m]`` pixels: world ``[m, 3]`` each, ``layer`` ``[m]``
+        (the pixels' objects, or None: one object), ``kd``, ``ks`` ``[m, 3]`` or ``[1, 3]``."""
+        tiny = torch.finfo(n.dtype).tiny
+        nv = dot(n, wo)
+        d_param = self.params.d_param
+
+        def term(wi, nl, lit):
+            hv = wi + wo
+            length = dot(hv, hv).sqrt_().clamp_min_(tiny)
+            nh, hl = dot(n, hv).div_(length), dot(hv, wi).div_(length)
+            spec = lookup_layers(fd, hl, d_coordinate(nh, d_param), layer).mul_(ks)
+            spec.mul_(lookup_layers(g, nl, nv, layer)[:, None])
+            return spec.add_(kd * (nl.clamp_min(0.0) / math.pi)[:, None])
+
+        return world_light_sum(scene, position, n, geometric_normal, wo, term)
+
+    def shade_loop(self, gbuffer, scene, state) -> torch.Tensor:
+        """:meth:`shade` by :func:`techniques.common.shade_delta` in each pixel's local frame, per object,
+        through ``_tables.lookup_2d``: ``[B, H, W, 3]`` (the oracle of the kernel)."""
         px = gbuffer.pixels()
         dtype = gbuffer.dtype
         groups = object_groups(scene, px, dtype)

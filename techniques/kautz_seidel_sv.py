@@ -57,7 +57,7 @@ from shadelab.schema import Integer, String
 
 from . import _tables as T
 from ._bump import ENCODINGS, mapped_frame, normal_maps
-from .common import delta_light_reason, model_reason, object_groups, shade_delta
+from .common import delta_light_reason, indexed_groups, model_reason, object_groups, shade_delta
 from .registry import param, register
 
 MODELS = ("ashikhmin_shirley", "ward", "lafortune", "lambert")
@@ -222,20 +222,26 @@ class KautzSeidelSV(T.TableTechnique):
         """Radiance ``[B, H, W, 3]`` in the G-buffer's dtype; world ``[N, 3]`` directions, local per pixel."""
         px = gbuffer.pixels()
         dtype = gbuffer.dtype
-        groups = object_groups(scene, px, dtype)
+        groups = indexed_groups(object_groups(scene, px, dtype), px.count)
         tables = state["tables"]
+        up = torch.tensor([0.0, 0.0, 1.0], dtype=dtype)
 
         def term(wi_l, wo_l, lit):
             # unlit lanes (their values are discarded) evaluate at the normal, where the kernels are finite
-            f = torch.zeros(px.count, 3, dtype=dtype)
+            wi_a = torch.where(lit[:, None], wi_l, up)
+            wo_a = torch.where(lit[:, None], wo_l, up)
+            whole = isinstance(groups[0][0], slice)
+            f = None if whole else torch.empty(px.count, 3, dtype=dtype)
             for sel, model, params in groups:
-                wi_s = torch.where(lit[sel, None], wi_l[sel], torch.tensor([0.0, 0.0, 1.0], dtype=dtype))
-                wo_s = torch.where(lit[sel, None], wo_l[sel], torch.tensor([0.0, 0.0, 1.0], dtype=dtype))
+                wi_s = wi_a if whole else wi_a.index_select(0, sel)
+                wo_s = wo_a if whole else wo_a.index_select(0, sel)
                 if model.key == "lambert":
-                    f[sel] = model.eval(wi_s, wo_s, params)
-                    continue
-                P = model.prepare(params, wo_s)
-                f[sel] = _KERNELS[model.key](tables, wi_s, wo_s, P)
+                    value = model.eval(wi_s, wo_s, params)
+                else:
+                    value = _KERNELS[model.key](tables, wi_s, wo_s, model.prepare(params, wo_s))
+                if whole:
+                    return value
+                f.index_copy_(0, sel, value)
             return f
 
         return px.scatter(shade_delta(gbuffer, scene, term, frame=mapped_frame(gbuffer, scene, state["maps"])))

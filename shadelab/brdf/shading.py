@@ -21,7 +21,7 @@ import torch
 
 from shadelab.geometry.frames import orthonormal_tangent
 
-__all__ = ["Frame", "shading_frame", "lit_side", "front_facing", "light_contributes", "contributes", "dot"]
+__all__ = ["Frame", "shading_frame", "lit_side", "front_facing", "light_contributes", "contributes", "dot", "rule_normal"]
 
 
 def dot(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -64,11 +64,23 @@ class Frame:
 def shading_frame(shading_normal: torch.Tensor, geometric_normal: torch.Tensor, tangent: torch.Tensor,
                   wo: torch.Tensor) -> Frame:
     """The frame the BRDF is evaluated in: on ``shading_normal``, or on ``geometric_normal`` where the
-    shading normal faces away from the viewer ``wo`` (unit, towards the eye)."""
-    away = dot(shading_normal, wo)[..., None] <= 0
-    n = torch.where(away, geometric_normal, shading_normal)
+    shading normal faces away from the viewer ``wo`` (unit, towards the eye); world ``[M, 3]`` each."""
+    n = rule_normal(shading_normal, geometric_normal, wo)
     t, b = _tangent_frame(n, tangent)
     return Frame(t, b, n)
+
+
+def rule_normal(shading_normal: torch.Tensor, geometric_normal: torch.Tensor, wo: torch.Tensor) -> torch.Tensor:
+    """:func:`shading_frame`'s normal alone, world ``[M, 3]``: ``shading_normal``, or ``geometric_normal``
+    where the shading normal faces away from ``wo`` (``shading_normal`` itself, uncopied, where none does)."""
+    away = dot(shading_normal, wo) <= 0
+    if shading_normal.shape != away.shape + (3,):
+        return torch.where(away[..., None], geometric_normal, shading_normal)
+    if not bool(away.any()):
+        return shading_normal
+    n = shading_normal.clone()               # torch.where's values, written at the few pixels that need them
+    n[away] = geometric_normal.expand_as(n)[away]
+    return n
 
 
 #: A tangent whose part orthogonal to n is shorter than this fraction of it is parallel to n (its
@@ -84,7 +96,12 @@ def _tangent_frame(n: torch.Tensor, tangent: torch.Tensor) -> tuple[torch.Tensor
     :data:`PARALLEL`, the same threshold in every dtype (so that float32 and float64 choose alike).
     ``shadelab.geometry.frames.tangent_frame`` switches at an absolute 1e-9 instead: in float32 a
     tangent equal to n leaves a residual (1 - n.n) n of 1e-7, along n, and its "orthonormal" frame had
-    t = n and |b| ~ 0."""
+    t = n and |b| ~ 0.
+
+    Duff's tangent is evaluated only at the pixels that take it (and shading_frame's torch.where only
+    where a shading normal faces away): the same values, bit for bit, as evaluating both everywhere and
+    selecting (issue 14; shading_frame is shared by the reference and most techniques, so its numerics
+    stay those of before)."""
     tiny = torch.finfo(n.dtype).tiny
     t = tangent - dot(tangent, n)[..., None] * n
     length = t.norm(dim=-1, keepdim=True)
@@ -92,7 +109,10 @@ def _tangent_frame(n: torch.Tensor, tangent: torch.Tensor) -> tuple[torch.Tensor
     t = t / length.clamp_min(tiny)
     t = t - dot(t, n)[..., None] * n
     t = t / t.norm(dim=-1, keepdim=True).clamp_min(tiny)
-    t = torch.where(ok, t, orthonormal_tangent(n))
+    ok = ok[..., 0]
+    if not bool(ok.all()):
+        bad = ~ok
+        t[bad] = orthonormal_tangent(n.expand_as(t)[bad])
     return t, torch.linalg.cross(n, t, dim=-1)
 
 

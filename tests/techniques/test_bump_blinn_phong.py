@@ -164,3 +164,21 @@ def test_full_resolution_range_and_encodings(probe):
     assert max(fl[6:]) < 1e-8
     assert all(1e-6 < e < 5e-5 for e in q[3:]), q
     assert q[0] > 10 * q[3]
+
+
+@pytest.mark.parametrize("self_shadow", ["kilgard", "step"])
+def test_fused_shade_equals_the_generic_light_loop(probe, self_shadow):
+    """shade (the fused Blinn-Phong sum on the bumped normal, Kilgard's clamp in the kernel: issue 14)
+    against shade_loop (blinn_phong's eval in the bumped normal's frame through the generic light loop,
+    the clamp as a visibility): float64 to 1e-12, float32 to 2e-5, relative to each pixel's value (above
+    1e-3 of the brightest), on the probe's two cameras."""
+    scene, gb, _ = probe
+    tech = technique("bump_blinn_phong", resolution=64, self_shadow=self_shadow)
+    state = tech.prepare(scene)
+    for g, rel in ((sl.rasterize(scene, 64, 48, dtype=torch.float64), 1e-12), (gb, 2e-5)):
+        fused, loop = tech.shade(g, scene, state), tech.shade_loop(g, scene, state)
+        assert fused.dtype == g.dtype and torch.isfinite(fused).all()
+        scale = float(loop.abs().max())
+        assert scale > 0 and (loop > 0).any(-1).float().mean() > 0.3
+        err = (fused - loop).abs() / loop.abs().clamp_min(1e-3 * scale)
+        assert float(err.max()) < rel, float(err.max())

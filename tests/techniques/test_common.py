@@ -294,3 +294,138 @@ def test_compiled_blinn_phong_equals_eager(quad_obj, tmp_path, monkeypatch):
         scale = float(eager.abs().max())
         err = (compiled - eager).abs() / eager.abs().clamp_min(1e-3 * scale)
         assert float(err.max()) < rel, float(err.max())
+
+
+# ------------------------------------------------- the fused entries of the delta-light family (issue 14)
+
+def bumped_normals(gb):
+    """A perturbed unit normal per foreground pixel (a technique's own normal), world [N, 3]."""
+    px = gb.pixels()
+    wobble = torch.stack([torch.sin(7.0 * px.position[:, 0]), torch.cos(5.0 * px.position[:, 2]),
+                          torch.sin(3.0 * px.position[:, 1])], -1)
+    n = px.shading_normal + 0.35 * wobble.to(gb.dtype)
+    return n / n.norm(dim=-1, keepdim=True)
+
+
+@pytest.mark.parametrize("dtype,rel", [(torch.float64, 1e-12), (torch.float32, 2e-5)], ids=["float64", "float32"])
+@pytest.mark.parametrize("camera", [ABOVE, BELOW], ids=["above", "below"])
+def test_blinn_phong_sum_takes_a_techniques_normal_and_kilgards_clamp(quad_obj, camera, dtype, rel):
+    """blinn_phong_sum (the fused kernel's entry for bump_blinn_phong's normal and Kilgard's clamp) against
+    the generic loop: blinn_phong's eval in shading_frame(normal, n_g, tangent, view), the clamp
+    min(1, 8 max(n_0.l, 0)) on the unperturbed normal n_0 as a visibility; float64 1e-12, float32 2e-5."""
+    from techniques.common import blinn_phong_columns, blinn_phong_sum, eval_scene_brdf, object_groups
+
+    scene = fused_probe(quad_obj, GLOSSY_BLINN, camera, FUSED_LIGHTS)
+    gb = sl.rasterize(scene, W, H, dtype=dtype)
+    px = gb.pixels()
+    bumped = bumped_normals(gb)
+    material, index = blinn_phong_columns(scene, px, dtype)
+    fused = blinn_phong_sum(scene, px.position, bumped, px.geometric_normal, px.view, material, index,
+                            clamp_normal=px.normal)
+    groups = object_groups(scene, px, dtype)
+    frame = shading_frame(bumped, px.geometric_normal, px.tangent, px.view)
+    oracle = shade_delta(gb, scene, lambda wi_l, wo_l, lit: eval_scene_brdf(groups, wi_l, wo_l),
+                         visibility=lambda i, wi, dist: (8.0 * (px.normal * wi).sum(-1)).clamp(0.0, 1.0),
+                         frame=frame)
+    assert fused.dtype == dtype and torch.isfinite(fused).all()
+    scale = float(oracle.abs().max())
+    assert scale > 0 and (oracle > 0).any(-1).float().mean() > (0.3 if camera is ABOVE else 0.02)
+    err = (fused - oracle).abs() / oracle.abs().clamp_min(1e-3 * scale)
+    assert float(err.max()) < rel, float(err.max())
+    # the clamp darkens something, and without it the sum is the frame's plain loop
+    plain = blinn_phong_sum(scene, px.position, bumped, px.geometric_normal, px.view, material, index)
+    assert (plain > fused * (1 + 1e-3)).any() and (plain >= fused * (1 - 1e-6)).all()
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("precision", ["fp32", "fp16", "8bit"])
+def test_lookup_layers_is_lookup_2d_per_layer_exactly(precision, dtype):
+    """One gather over a stack of tables (each point in its own layer) gives _tables.lookup_2d's values bit
+    for bit, points outside the domain and NaN included (clamp to edge), with and without channels."""
+    from techniques import _tables as T
+    from techniques.common import layered_tables, lookup_layers
+
+    g = torch.Generator().manual_seed(3)
+    tables = [T.build_2d(lambda a, b, k=k: torch.stack([torch.cos(a * (k + 1)) + b, a * b - k, a + 2 * b], -1),
+                         (7, 5), [-1.0, 0.0], [1.0, 2.0], precision, ends=True) for k in range(3)]
+    x = torch.rand(400, generator=g, dtype=torch.float64).to(dtype) * 2.6 - 1.3
+    y = torch.rand(400, generator=g, dtype=torch.float64).to(dtype) * 2.4 - 0.2
+    x[:3] = torch.tensor([float("nan"), -5.0, 1.0])
+    layer = torch.randint(0, 3, (400,), generator=g)
+    got = lookup_layers(layered_tables(tables, dtype), x, y, layer)
+    want = torch.empty_like(got)
+    for k in range(3):
+        sel = layer == k
+        want[sel] = T.lookup_2d(tables[k], x[sel], y[sel])
+    assert got.dtype == dtype and torch.equal(got, want)
+    scalar = [dict(t, data=t["data"][..., 1]) for t in tables]                  # [R0, R1] tables
+    got1 = lookup_layers(layered_tables(scalar, dtype), x, y, layer)
+    want1 = torch.empty_like(got1)
+    for k in range(3):
+        want1[layer == k] = T.lookup_2d(scalar[k], x[layer == k], y[layer == k])
+    assert got1.shape == (400,) and torch.equal(got1, want1)
+    assert torch.equal(lookup_layers(layered_tables(scalar[:1], dtype), x, y), T.lookup_2d(scalar[0], x, y))
+
+
+def test_world_light_sum_is_the_light_loop_without_a_frame(quad_obj):
+    """world_light_sum (an isotropic term from world dot products) equals light_loop with the same term in
+    the local frame: the hemisphere rule's lanes, the lights' irradiance (float64, 1e-12)."""
+    from shadelab.brdf.shading import dot, rule_normal
+    from techniques.common import world_light_sum
+
+    scene = fused_probe(quad_obj, GLOSSY_BLINN, ABOVE, FUSED_LIGHTS)
+    gb = sl.rasterize(scene, W, H, dtype=torch.float64)
+    px = gb.pixels()
+    frame = pixel_frame(px)
+    n = rule_normal(px.shading_normal, px.geometric_normal, px.view)
+    assert torch.equal(n, frame.n)
+    nv = dot(n, px.view)
+
+    def iso(nl, nv, lv):                         # any function of the three cosines
+        return torch.stack([nl * nv, nl + 0.5 * lv, nl * nl * (1.0 + lv)], -1)
+
+    got = world_light_sum(scene, px.position, n, px.geometric_normal, px.view,
+                          lambda wi, cos_n, lit: iso(cos_n, nv, dot(wi, px.view)))
+    want = light_loop(scene, px.position, frame, px.geometric_normal, px.view,
+                      lambda wi_l, wo_l, lit: iso(wi_l[:, 2], wo_l[:, 2], (wi_l * wo_l).sum(-1)))
+    assert (want != 0).any() and torch.allclose(got, want, rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_shading_frame_is_orthonormal_right_handed_and_takes_duffs_tangent_when_parallel(dtype):
+    """shading_frame (Duff's tangent evaluated only where the tangent is parallel to n, the geometric normal
+    written only where the shading normal faces away) against the straightforward Gram-Schmidt with
+    torch.where everywhere: bit for bit in float64 and float32 (the reference and most techniques share
+    it), orthonormal and right-handed."""
+    from shadelab.brdf.shading import PARALLEL
+    from shadelab.geometry.frames import orthonormal_tangent
+
+    g = torch.Generator().manual_seed(1)
+    m = 3000
+    ns = torch.nn.functional.normalize(torch.randn(m, 3, generator=g, dtype=torch.float64), dim=-1)
+    ng = torch.nn.functional.normalize(ns + 0.5 * torch.randn(m, 3, generator=g, dtype=torch.float64), dim=-1)
+    wo = torch.nn.functional.normalize(ns + 1.2 * torch.randn(m, 3, generator=g, dtype=torch.float64), dim=-1)
+    t = torch.randn(m, 3, generator=g, dtype=torch.float64)
+    t[:20] = 3.0 * ns[:20]                                   # parallel: Duff's tangent
+    t[20:40] = ns[20:40] + 1e-5 * t[20:40]                   # parallel within PARALLEL
+    # the straightforward form: torch.where everywhere, Duff's tangent of every normal
+    from shadelab.brdf.shading import dot
+
+    ns, ng, t, wo = (x.to(dtype) for x in (ns, ng, t, wo))
+    n = torch.where((dot(ns, wo) <= 0)[:, None], ng, ns)
+    tiny = torch.finfo(dtype).tiny
+    u = t - dot(t, n)[:, None] * n
+    length = u.norm(dim=-1, keepdim=True)
+    ok = length > PARALLEL * t.norm(dim=-1, keepdim=True)
+    u = u / length.clamp_min(tiny)
+    u = u - dot(u, n)[:, None] * n
+    u = torch.where(ok, u / u.norm(dim=-1, keepdim=True).clamp_min(tiny), orthonormal_tangent(n))
+    assert (~ok).sum() >= 10 and ((dot(ns, wo) <= 0).sum() > 100)     # both branches taken
+    f = shading_frame(ns, ng, t, wo)
+    assert f.t.dtype == dtype and torch.isfinite(f.t).all() and torch.isfinite(f.b).all()
+    assert torch.equal(f.n, n) and torch.equal(f.t, u) and torch.equal(f.b, torch.linalg.cross(n, u, dim=-1))
+    eps = 1e-12 if dtype == torch.float64 else 1e-6
+    for a, b in ((f.t, f.n), (f.b, f.n), (f.t, f.b)):
+        assert float((a * b).sum(-1).abs().max()) < eps
+    assert float(((f.t * f.t).sum(-1) - 1).abs().max()) < 2 * eps
+    assert float((torch.linalg.cross(f.t, f.b) - f.n).abs().max()) < 4 * eps

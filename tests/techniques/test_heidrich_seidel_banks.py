@@ -82,3 +82,21 @@ def test_full_resolution_range(exponent):
     for a, b in zip(errs, errs[1:]):
         assert b <= a * 1.0001 + 1e-12
     assert errs[-1] < errs[0] / 1e4
+
+
+@pytest.mark.parametrize("precision", ["fp32", "8bit"])
+def test_kernel_equals_the_per_object_light_loop(probe, precision):
+    """The kernel (world dot products with the frame's tangent and normal, every object's table in one stack
+    read at the pixel's object, issue 14) against shade_loop, the per-object light loop in the local frame
+    through _tables.lookup_2d that it replaced: the same sums in the same order, so float64 to 1e-12 and
+    float32 to 1e-6 relative to the image maximum."""
+    from techniques.registry import technique
+
+    scene, gb, _ = probe
+    tech = technique("heidrich_seidel_banks", resolution=32, precision=precision)
+    state = tech.prepare(scene)
+    for g, rel in ((sl.rasterize(scene, W, H, dtype=torch.float64), 1e-12), (gb, 1e-6)):
+        fused, loop = tech.shade(g, scene, state), tech.shade_loop(g, scene, state)
+        assert fused.dtype == g.dtype and torch.isfinite(fused).all()
+        scale = float(loop.abs().max())
+        assert scale > 0 and float((fused - loop).abs().max()) <= rel * scale

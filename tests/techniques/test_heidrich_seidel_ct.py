@@ -123,3 +123,22 @@ def test_state_round_trips_through_the_precompute_cache(probe, tmp_path):
         cache.put("precompute", tech.precompute_inputs(scene), state)
         back = cache.get("precompute", tech.precompute_inputs(scene))
         assert torch.equal(tech.shade(gb, scene, state), tech.shade(gb, scene, back))
+
+
+@pytest.mark.parametrize("precision,d_param", [("fp32", "sqrt"), ("8bit", "theta"), ("fp16", "cos")])
+def test_kernel_equals_the_per_object_light_loop(probe, precision, d_param):
+    """The kernel (world dot products with the rule's normal, every object's tables in one stack read at the
+    pixel's object, issue 14) against shade_loop, the per-object light loop in the local frame through
+    _tables.lookup_2d that it replaced: float64 to 1e-12 relative; float32 as close to float64 as the loop's
+    own float32 (within 2x of its error, max over pixels relative to the image maximum)."""
+    scene, gb, _ = probe
+    tech = technique("heidrich_seidel_ct", resolution=32, precision=precision, d_param=d_param)
+    state = tech.prepare(scene)
+    g64 = sl.rasterize(scene, W, H, dtype=torch.float64)
+    fused64, loop64 = tech.shade(g64, scene, state), tech.shade_loop(g64, scene, state)
+    scale = float(loop64.abs().max())
+    assert scale > 0 and float((fused64 - loop64).abs().max()) < 1e-12 * scale
+    fused32, loop32 = tech.shade(gb, scene, state), tech.shade_loop(gb, scene, state)
+    assert fused32.dtype == torch.float32 and torch.isfinite(fused32).all()
+    own = float((loop32.double() - loop64).abs().max())
+    assert float((fused32.double() - loop64).abs().max()) <= 2.0 * own + 1e-7 * scale

@@ -162,3 +162,32 @@ def test_matches_a_per_pixel_loop_oracle():
             want += float(bary[corner]) * colour
         got = img.reshape(-1, 3)[int(px.index[i])]
         assert torch.allclose(got, want, rtol=1e-9, atol=1e-12), (i, got, want)
+
+
+def test_fused_vertex_colours_equal_the_generic_loop():
+    """vertex_direct's fused Blinn-Phong sum on the vertex normals (issue 14) equals the generic light loop
+    with blinn_phong's eval (fused=False), per camera and view-independent (eyes None), with a visibility:
+    float64 to 1e-12, float32 to 2e-5, relative to each vertex's value above 1e-3 of the brightest."""
+    ball = {"name": "ball", "geometry": {"type": "sphere", "radius": 0.5, "subdivisions": 2},
+            "material": {"type": "blinn_phong", "kd": [0.5, 0.3, 0.2], "ks": [0.4, 0.5, 0.6], "exponent": 300}}
+    ground = {"name": "ground", "geometry": {"type": "plane", "size": 3, "subdivisions": 2},
+              "transform": {"translate": [0, -0.5, 0]},
+              "material": {"type": "blinn_phong", "kd": 0.4, "ks": 0.2, "exponent": 8}}
+    scene = sl.load_scene({"objects": [ball, ground],
+                           "lights": [{"type": "point", "position": [1, 2, 1.5], "intensity": [5, 4, 3]},
+                                      {"type": "directional", "direction": [0.3, -1, -0.2], "irradiance": [1, 1, 1]}],
+                           "cameras": [{"position": [0, 0.5, 2.5]}, {"position": [2, 1, -1]}]})
+    eyes = torch.tensor([[0, 0.5, 2.5], [2, 1, -1]], dtype=torch.float64)
+
+    def vis(i, wi, dist):
+        return 0.5 + 0.25 * i + 0.2 * wi[:, 1]
+
+    for dtype, rel in ((torch.float64, 1e-12), (torch.float32, 2e-5)):
+        for e, v in ((eyes, None), (None, vis), (eyes, vis)):
+            fused = vertex_direct(scene, e, dtype, v)
+            generic = vertex_direct(scene, e, dtype, v, fused=False)
+            assert fused.dtype == dtype and fused.shape == generic.shape and torch.isfinite(fused).all()
+            scale = float(generic.abs().max())
+            assert scale > 0 and (generic > 0).any(-1).float().mean() > 0.2
+            err = (fused - generic).abs() / generic.abs().clamp_min(1e-3 * scale)
+            assert float(err.max()) < rel, (dtype, float(err.max()))
