@@ -25,7 +25,11 @@ coordinates (a straight ray stays straight under an affine map, so the answer is
 Texture space ("uv-height"): a texel grid of ``R x R`` texels over [0, 1]^2, texel (i, j) centred at
 ((i + 1/2)/R, (j + 1/2)/R), stored ``[R, R, ...]`` with row j; lookups are bilinear with clamp to edge
 (:func:`bilinear`: :func:`shadelab.brdf.texture.sample_2d`), the filtering the hardware had, and texels
-are stored at a ``precision`` (:func:`stored`).
+are stored at a ``precision`` (:func:`stored`). The per-frame kernels read their tables through
+:class:`Taps` (a point's texel and weights, computed once for every light) and :func:`quad_texels`
+(each texel's bilinear footprint as one row), so a lookup is one gather per point with
+:func:`bilinear`'s arithmetic (issue 14: the four separate gathers were most of the horizon kernels'
+time); a directional light, one direction for every pixel, blends its azimuths over the texels first.
 
 Azimuths are measured in the (u, v) plane (0 along +u, pi/2 along +v); elevations above the base plane
 (local y = 0), in the local metric: tan(elevation) = dy / sqrt(dx^2 + dz^2).
@@ -33,6 +37,7 @@ Azimuths are measured in the (u, v) plane (0 along +u, pi/2 along +v); elevation
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -45,9 +50,10 @@ from .registry import SHADING_CHANNELS, Technique
 
 F64 = torch.float64
 
-__all__ = ["HeightField", "height_fields", "support_reason", "bilinear", "texel_uv", "march_horizons",
-           "light_local", "horizon_visibility", "stored", "halton", "grid_height", "texel_surface",
-           "horizon_tables", "visibility_fn", "horizon_visibility_fn"]
+__all__ = ["HeightField", "height_fields", "support_reason", "bilinear", "Taps", "texel_taps", "quad_texels",
+           "lerp_taps",
+           "texel_uv", "march_horizons", "light_local", "horizon_visibility", "stored", "halton", "grid_height",
+           "texel_surface", "horizon_tables", "visibility_fn", "horizon_visibility_fn"]
 
 
 # ------------------------------------------------------------------------------- the height field
@@ -75,6 +81,11 @@ class HeightField:
     def height(self, uv: torch.Tensor) -> torch.Tensor:
         """Height ``[M]`` at ``uv`` ``[M, 2]`` (clamped to [0, 1]^2), on the grid's triangles."""
         return grid_height(self.heights, uv)
+
+    @functools.cached_property
+    def L_inv_T(self) -> torch.Tensor:
+        """``[3, 3]`` float64: world directions ``[N, 3] @ L_inv_T`` are local (x, y, z) ones (L^-T)."""
+        return torch.linalg.inv(self.L).T.contiguous()
 
 
 def grid_height(heights: torch.Tensor, uv: torch.Tensor) -> torch.Tensor:
@@ -180,6 +191,51 @@ def bilinear(table: torch.Tensor, uv: torch.Tensor, channel: torch.Tensor | None
     return texture.sample_2d(table, x, y, channel=channel, dtype=dtype or table.dtype)
 
 
+@dataclass(frozen=True, eq=False)
+class Taps:
+    """The bilinear taps (clamp to edge) of ``M`` points on an ``R x R`` texel grid, computed once and
+    read by every lookup at those points: ``base`` ``[M]`` long, the texel (y0, x0) row-major into
+    ``R * R`` (the other three are (y0, x1), (y1, x0), (y1, x1), with x1 = min(x0 + 1, R - 1), as
+    :func:`shadelab.brdf.texture.taps_1d` makes them); ``wx``, ``wy`` ``[M]`` the weights of x1 and y1
+    (float64)."""
+
+    base: torch.Tensor
+    wx: torch.Tensor
+    wy: torch.Tensor
+
+
+def texel_taps(uv: torch.Tensor, res: int) -> Taps:
+    """:class:`Taps` of texture points ``uv`` ``[M, 2]`` (float64) on an ``res x res`` grid: the texels
+    and weights :func:`bilinear` reads."""
+    x0, _, wx = texture.taps_1d(texture.texel_coordinate(uv[:, 0], res), res)
+    y0, _, wy = texture.taps_1d(texture.texel_coordinate(uv[:, 1], res), res)
+    return Taps(y0 * res + x0, wx, wy)
+
+
+def quad_texels(table: torch.Tensor) -> torch.Tensor:
+    """``[R R, C..., 4]``: for each texel (y0, x0) of ``table`` ``[R, R, C...]`` its bilinear
+    footprint's four texels (y0, x0), (y0, x1), (y1, x0), (y1, x1) (clamped to the edge), so that a
+    lookup at :class:`Taps` gathers one row of 4 per point (``index_select`` of ``Taps.base``)."""
+    res = table.shape[0]
+    p = torch.cat([table, table[:, -1:]], dim=1)
+    p = torch.cat([p, p[-1:]], dim=0)                                     # [R+1, R+1, C...], edge copied
+    quad = torch.stack([p[:-1, :-1], p[:-1, 1:], p[1:, :-1], p[1:, 1:]], dim=-1)
+    return quad.reshape(res * res, *table.shape[2:], 4)
+
+
+def lerp_taps(corners: torch.Tensor, taps: Taps) -> torch.Tensor:
+    """The bilinear blend ``[M, ...]`` of ``corners`` ``[M, ..., 4]`` (the four texels of ``taps``, in
+    :func:`quad_texels`' order) in :func:`shadelab.brdf.texture.sample_2d`'s order (the two rows along
+    x, then between them along y), so a lookup through it has the bits of :func:`bilinear`'s."""
+    shape = (-1,) + (1,) * (corners.dim() - 2)
+    wx = taps.wx.to(corners.dtype).reshape(shape)
+    wy = taps.wy.to(corners.dtype).reshape(shape)
+    a, b, c, d = corners.unbind(-1)
+    top = a + wx * (b - a)
+    bottom = c + wx * (d - c)
+    return top + wy * (bottom - top)
+
+
 def stored(values: torch.Tensor, precision: str, lo: float | torch.Tensor, hi: float | torch.Tensor) -> torch.Tensor:
     """``values`` stored at ``precision`` (:func:`shadelab.brdf.texture.quantize`; ``8bit``: unorm over
     [lo, hi]; ``fp16``, ``fp32``: the values themselves) and read back as float64 (what a lookup of the
@@ -234,7 +290,7 @@ def march_horizons(hf: HeightField, uv: torch.Tensor, azimuths: torch.Tensor,
 def light_local(hf: HeightField, wi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """(azimuth ``[N]`` in [0, 2 pi), sin(elevation) ``[N]``) of world directions ``wi`` ``[N, 3]`` in
     the height field's uv-height frame (float64)."""
-    d = torch.linalg.solve(hf.L, wi.to(F64).T).T                         # local (x, y, z)
+    d = wi.to(F64) @ hf.L_inv_T                                            # local (x, y, z)
     du, dv = d[:, 0], -d[:, 2]
     horiz = torch.sqrt(du * du + dv * dv)
     phi = torch.remainder(torch.atan2(dv, du), 2.0 * math.pi)
@@ -242,14 +298,32 @@ def light_local(hf: HeightField, wi: torch.Tensor) -> tuple[torch.Tensor, torch.
     return phi, s
 
 
-def horizon_visibility(table: torch.Tensor, uv: torch.Tensor, phi: torch.Tensor,
+def horizon_visibility(table: torch.Tensor, uv: torch.Tensor | Taps, phi: torch.Tensor,
                        sin_light: torch.Tensor) -> torch.Tensor:
     """Sloan & Cohen's test: the stored sin(horizon) ``table`` ``[R, R, K]`` (azimuth k at 2 pi k / K),
     linearly interpolated between the two nearest stored azimuths (their hat basis functions) and
-    bilinearly over texels, against sin(light elevation): 1 where the light is above, else 0. ``[N]``."""
-    k0, k1, w = texture.taps_1d(phi * (table.shape[-1] / (2.0 * math.pi)), table.shape[-1], wrap="repeat")
-    h0 = bilinear(table, uv, k0)
-    horizon = h0 + w.to(table.dtype) * (bilinear(table, uv, k1) - h0)
+    bilinearly over texels, against sin(light elevation): 1 where the light is above, else 0. ``[N]``.
+
+    ``uv`` ``[N, 2]`` float64, or their :class:`Taps` (computed once for several lights). ``phi``,
+    ``sin_light`` ``[N]``, or ``[1]``: one direction for every point (a directional light), where the
+    two azimuths are blended over the ``[R, R]`` texels first and each point reads one bilinear lookup
+    of that image (the same sum regrouped: equal up to rounding). Per point, the eight texels (four
+    for each azimuth, rows of :func:`quad_texels`) are one gather and their blend has :func:`bilinear`'s
+    bits."""
+    res, count = table.shape[0], table.shape[-1]
+    taps = uv if isinstance(uv, Taps) else texel_taps(uv, res)
+    k0, k1, w = texture.taps_1d(phi * (count / (2.0 * math.pi)), count, wrap="repeat")
+    w = w.to(table.dtype)
+    if phi.numel() == 1:
+        t0, t1 = table[..., k0[0]], table[..., k1[0]]
+        quad = quad_texels(t0 + w * (t1 - t0))                            # [R R, 4] at this azimuth
+        horizon = lerp_taps(quad.index_select(0, taps.base), taps)
+    else:
+        rows = (taps.base[:, None] * count + torch.stack([k0, k1], -1)).reshape(-1)        # [N 2]
+        corners = quad_texels(table).reshape(-1, 4).index_select(0, rows).reshape(-1, 2, 4)
+        h = lerp_taps(corners, taps)                                        # [N, 2]
+        h0 = h[:, 0]
+        horizon = h0 + w * (h[:, 1] - h0)
     return (sin_light.to(table.dtype) > horizon).to(table.dtype)
 
 
@@ -302,26 +376,46 @@ def horizon_tables(scene, azimuths: int, resolution: int, precision: str) -> dic
 
 def visibility_fn(gb, scene, state: dict, test):
     """``visibility(light_index, wi [N, 3], dist [N]) -> [N]`` for ``common.direct_delta``: on the pixels of
-    each height field ``k`` of ``state["objects"]``, ``test(k, hf, uv [n, 2], wi [n, 3]) -> [n]`` (uv
-    float64); 1 elsewhere."""
+    each height field ``k`` of ``state["objects"]``, ``test(k, hf, uv [n, 2], wi, memo) -> [n]`` (uv
+    float64; ``wi`` ``[n, 3]``, or ``[1, 3]`` where one direction serves every pixel, a directional
+    light's stride-0 rows; ``memo`` a dict kept per height field across lights, for the test's
+    per-pixel values that no light changes, e.g. its :class:`Taps`); 1 elsewhere.
+
+    A height field that covers the foreground is read without indexing; others by index tensors
+    computed once."""
     px = gb.pixels()
     hfs = {hf.obj: hf for hf in height_fields(scene)}
-    sels = [(k, px.instance == k) for k in state["objects"] if k in hfs]
+    keys = [k for k in state["objects"] if k in hfs]
     uv = px.uv.to(F64)
+    sels = []
+    for k in keys:
+        mask = px.instance == k
+        count = int(mask.sum())
+        if count == px.count:
+            sels.append((k, None, uv, {}))
+        elif count:
+            idx = mask.nonzero()[:, 0]
+            sels.append((k, idx, uv.index_select(0, idx), {}))
 
     def visibility(i, wi, dist):
+        uniform = wi.shape[0] > 0 and wi.stride(0) == 0
+        if len(sels) == 1 and sels[0][1] is None:
+            k, _, uv_k, memo = sels[0]
+            return test(k, hfs[k], uv_k, wi[:1] if uniform else wi, memo).to(gb.dtype).expand(px.count)
         vis = torch.ones(px.count, dtype=gb.dtype)
-        for k, sel in sels:
-            if not bool(sel.any()):
-                continue
-            vis[sel] = test(k, hfs[k], uv[sel], wi[sel]).to(gb.dtype)
+        for k, idx, uv_k, memo in sels:
+            wi_k = wi[:1] if uniform else wi.index_select(0, idx)
+            vis.index_copy_(0, idx, test(k, hfs[k], uv_k, wi_k, memo).to(gb.dtype).expand(idx.numel()))
         return vis
     return visibility
 
 
 def horizon_visibility_fn(gb, scene, state: dict, key: str = "horizon"):
     """:func:`visibility_fn` of the stored horizon tables ``state[f"{key}_{k}"]``."""
-    def test(k, hf, uv, wi):
+    def test(k, hf, uv, wi, memo):
+        table = state[f"{key}_{k}"]
+        if "taps" not in memo:
+            memo["taps"] = texel_taps(uv, table.shape[0])
         phi, s = light_local(hf, wi)
-        return horizon_visibility(state[f"{key}_{k}"], uv, phi, s)
+        return horizon_visibility(table, memo["taps"], phi, s)
     return visibility_fn(gb, scene, state, test)

@@ -29,9 +29,13 @@ What this file does (per height field, techniques/_horizon.py):
   and L_out(p) = direct(p) + sum_i f_p(d_i, v) cos theta_i L_in(p, i) 4 pi / D (for Lambert,
   rho/pi sum L cos dw), direct(p) being horizon_map's (exact BRDF x horizon visibility). The per-pixel
   gather (:func:`gather_bounce`) runs over blocks of the height field's compacted pixels
-  (:mod:`techniques._chunk`; issue 14: its ``[b, D, 3]`` temporaries are bounded by the block, not the
-  image), each pixel's frame built once and broadcast over the D directions; for a Lambertian field the
-  sum over directions is one product of the masked cosines with L_in, times k_d / pi.
+  (:mod:`techniques._chunk`; issue 14: its temporaries are bounded by the block, not the image), each
+  pixel's frame built once and broadcast over the D directions. For a Lambertian field (issue 14, goal
+  2) the pixels are sorted by texel cell and each cell's sum is one ``[n_c, a_c] @ [a_c, 4 x 3]``
+  product of the masked cosines with its four texels of L_in, over the a_c directions along which any
+  of those texels receives light (the others add exact zeros), then blended bilinearly; and a scene of
+  Lambertian materials takes its direct light from :func:`lambert_direct` (direct_delta's loop
+  without the tangent frame a Lambertian term does not read: the same values).
 
 Choices: directions over the sphere (the survey's words) rather than the hemisphere, so slopes see
 directions below the base plane; the solid angle is uniform, which assumes the object's transform is
@@ -51,18 +55,20 @@ import torch
 
 from shadelab import brdf as brdf_module
 from shadelab.brdf.base import INV_PI
-from shadelab.brdf import texture
-from shadelab.brdf.shading import Frame, dot, shading_frame
+from shadelab.brdf.shading import Frame, contributes, dot, front_facing, shading_frame
+from shadelab.lighting.lights import incident
 
 from shadelab.schema import Integer
 
 from ._horizon import (F64, bilinear, halton, height_fields, horizon_tables, horizon_visibility,
-                       horizon_visibility_fn, light_local, support_reason, texel_surface, texel_uv)
+                       horizon_visibility_fn, light_local, quad_texels, support_reason, texel_surface,
+                       texel_taps, texel_uv)
 from ._chunk import block_size, chunked
-from .common import direct_delta, light_loop
+from .common import delta_lights, direct_delta, light_loop, object_groups
 from .registry import SHADING_CHANNELS, Technique, param, register
 
-__all__ = ["HeightfieldInterreflection", "Params", "gather_bounce", "scattering_textures", "sphere_directions"]
+__all__ = ["HeightfieldInterreflection", "Params", "gather_bounce", "lambert_direct", "scattering_textures",
+           "sphere_directions"]
 
 
 @dataclass(frozen=True)
@@ -224,16 +230,18 @@ class HeightfieldInterreflection(Technique):
         """[B, H, W, 3] radiance in the G-buffer's dtype: direct (exact BRDF x horizon visibility) plus
         one bounce gathered through the scattering textures.
 
-        The gather runs over blocks of compacted pixels of each height field
-        (:func:`techniques._chunk.chunked`; default :func:`techniques._chunk.block_size` for D rows a
-        pixel), so its ``[b, D, 3]`` temporaries are bounded by the block; the image is the same for
-        every block size."""
+        The gather (:func:`gather_bounce`) walks each height field's compacted pixels in blocks
+        (:func:`techniques._chunk.block_size` for D rows a pixel), so its ``[b, D]`` temporaries are
+        bounded by the block; the image is the same for every block size up to rounding."""
         px = gbuffer.pixels()
         dtype = gbuffer.dtype
-        total = direct_delta(gbuffer, scene, visibility=horizon_visibility_fn(gbuffer, scene, state))
+        visibility = horizon_visibility_fn(gbuffer, scene, state)
+        if all(o.material.model == "lambert" for o in scene.objects):
+            total = lambert_direct(gbuffer, scene, visibility)
+        else:
+            total = direct_delta(gbuffer, scene, visibility=visibility)
         d_count = self.params.directions
         weight = 4.0 * math.pi / d_count
-        size = block_size(per_pixel=d_count)
         for hf in height_fields(scene):
             if hf.obj not in state["objects"]:
                 continue
@@ -243,23 +251,146 @@ class HeightfieldInterreflection(Technique):
             lin = self.incident_table(scene, hf, state, dtype)                 # [R, R, D, 3]
             world = state["dirs"] @ hf.L.T
             world = (world / world.norm(dim=-1, keepdim=True)).to(dtype)       # [D, 3]
-            for s in chunked(rows_all.numel(), size):
-                rows = rows_all[s]
-                total[rows] += gather_bounce(hf, px, rows, lin, world, scene.objects[hf.obj].material, weight)
+            mat = scene.objects[hf.obj].material
+            bounce = gather_bounce(hf, px, rows_all, lin, world, mat, weight)
+            if rows_all.numel() == px.count:
+                total += bounce
+            else:
+                total.index_add_(0, rows_all, bounce)
         return px.scatter(total)
 
 
+def lambert_direct(gb, scene, visibility=None) -> torch.Tensor:
+    """:func:`techniques.common.direct_delta` of a scene whose materials are all ``lambert``: ``[N, 3]``
+    in gb's dtype, the same lanes and products in the same order (so the same values), without the
+    tangent frame, the local directions and the BRDF's sanitising that a Lambertian term does not read.
+
+    Per light (``techniques.common.light_loop``'s loop and hemisphere rule: ``front_facing``,
+    ``contributes``): ``k_d (1/pi n . wi) E V`` where the light contributes and n . v > 0 (Lambert's
+    eval is 0 where wo_z <= 0), with n the rule's normal (the shading normal, or n_g where it faces away
+    from the viewer: ``shading_frame``'s n) and ``V = visibility(light_index, wi [N, 3], dist [N])``."""
+    px = gb.pixels()
+    dtype = gb.dtype
+    ns, ng, view = px.shading_normal, px.geometric_normal, px.view
+    n = torch.where(dot(ns, view)[:, None] <= 0, ng, ns)
+    front = front_facing(ng, view) & (dot(n, view) > 0)
+    groups = object_groups(scene, px, dtype)
+    if len(groups) == 1 and bool(groups[0][0].all()):
+        kd = groups[0][2]["kd"]
+    else:
+        kd = torch.zeros(px.count, 3, dtype=dtype)
+        for sel, _model, params in groups:
+            kd[sel] = params["kd"].to(dtype)
+    total = torch.zeros(px.count, 3, dtype=dtype)
+    for i, light in enumerate(delta_lights(scene)):
+        wi, irradiance, dist = incident(light, px.position)
+        cos_n = dot(n, wi.to(dtype))
+        lit = contributes(front, cos_n, dot(ng, wi))
+        value = kd * (INV_PI * cos_n)[:, None] * irradiance.to(dtype)
+        if visibility is not None:
+            value = value * visibility(i, wi, dist)[:, None]
+        total += torch.where(lit[:, None], value, torch.zeros((), dtype=dtype))
+    return total
+
+
 def gather_bounce(hf, px, rows: torch.Tensor, lin: torch.Tensor, world: torch.Tensor, mat, weight: float,
-                  fast: bool = True) -> torch.Tensor:
+                  fast: bool = True, block: int | None = None) -> torch.Tensor:
     """The bounce at the foreground pixels ``rows`` ``[b]`` of one height field: ``sum_i [lit]
     f_p(d_i, v) cos theta_i L_in(p, i) weight`` ``[b, 3]`` (world directions ``world`` ``[D, 3]``, the
-    incident table ``lin`` ``[R, R, D, 3]`` read bilinearly at each pixel's uv).
+    incident table ``lin`` ``[R, R, D, 3]`` read bilinearly at each pixel's uv), in blocks of
+    ``block`` pixels (default :func:`techniques._chunk.block_size` for D rows a pixel).
 
-    The pixel's frame is built once for its D directions. ``fast`` and a Lambertian ``mat``:
-    ``f cos = k_d / pi cos theta_i``, so the sum is one ``[b, 1, 4 D] @ [b, 4 D, 3]`` product of the
-    masked cosines (``[b, 3] @ [3, D]``) times the four bilinear weights with the four texels' L_in,
-    times k_d / pi (the BRDF's eval and the lookup regrouped: equal up to rounding); otherwise the
-    model's eval over the ``[b D]`` (pixel, direction) pairs, the frame broadcast over the directions."""
+    ``fast`` and a Lambertian ``mat``: :func:`_lambert_bounce` (the sum regrouped per texel cell:
+    equal up to rounding); otherwise the model's eval over the ``[b D]`` (pixel, direction) pairs of
+    each block (:func:`_brdf_bounce`)."""
+    size = block_size(block, per_pixel=world.shape[0])
+    if fast and mat.model == "lambert":
+        return _lambert_bounce(hf, px, rows, lin, world, mat, weight, size)
+    out = torch.empty(rows.numel(), 3, dtype=lin.dtype)
+    for s in chunked(rows.numel(), size):
+        out[s] = _brdf_bounce(hf, px, rows[s], lin, world, mat, weight)
+    return out
+
+
+def _bounce_normal(hf, px, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(n, n_g, front) at the pixels ``rows``: the normal of the BRDF's frame ``[b, 3]``
+    (:func:`shadelab.brdf.shading.shading_frame`'s: the shading normal, or n_g where it faces away
+    from the viewer), the bounce's geometric normal ``[b, 3]`` (:func:`_surface_normal`) and whether
+    n faces the viewer ``[b]`` (the BRDF's wo_z > 0)."""
+    ns, view, ng = _rows(px.shading_normal, rows), _rows(px.view, rows), _rows(px.geometric_normal, rows)
+    ng = _surface_normal(hf, ng, ns)
+    n = torch.where(dot(ns, view)[:, None] <= 0, ng, ns)
+    return n, ng, dot(n, view) > 0
+
+
+def _rows(x: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
+    """``x[rows]``, or ``x`` itself where ``rows`` is every row in order (``x.shape[0]`` of them)."""
+    n = x.shape[0]
+    if rows.numel() == n and (n == 0 or (int(rows[0]) == 0 and int(rows[-1]) == n - 1)):
+        return x
+    return x.index_select(0, rows)
+
+
+def _lambert_bounce(hf, px, rows: torch.Tensor, lin: torch.Tensor, world: torch.Tensor, mat, weight: float,
+                    size: int) -> torch.Tensor:
+    """:func:`gather_bounce` of a Lambertian field, ``[b, 3]``: ``k_d / pi weight sum_i w_i L_in(p, i)``
+    with ``w_i = [n . d_i > 0][n_g . d_i > 0] n . d_i`` (eval's cosine and lit side; zero where n
+    faces away from the viewer).
+
+    L_in(p, i) is bilinear in the four texels of p's cell, so the sum is, per cell c, one product
+    ``W [n_c, a_c] @ Q_c [a_c, 4 x 3]`` (Q_c the cell's four texels of L_in, :func:`_horizon.quad_texels`)
+    blended with the pixels' bilinear weights, over the a_c directions along which some texel of the
+    cell receives light at all (the rest have Q rows of exact zeros: no hit, or a hit in the dark; on
+    the bench probe a_c is 9 of 64 on average, 26 at most). The pixels are sorted by cell (a stable
+    sort); per cell (in pieces of at most ``size`` pixels) the weights are two ``[n_c, 3] @ [3, a_c]``
+    products, the lit-side mask a product with ``sign(max(n_g . d_i, 0))`` (1 or 0), and one ``mm``
+    with Q_c. The same sum as over all D directions (the dropped terms are exact zeros), regrouped:
+    equal up to rounding."""
+    dtype = lin.dtype
+    b, d_count = rows.numel(), world.shape[0]
+    res = lin.shape[0]
+    uv = _rows(px.uv, rows).to(F64)
+    n, ng, front = _bounce_normal(hf, px, rows)
+    taps = texel_taps(uv, res)
+    key = taps.base.to(torch.int16 if res * res < 2 ** 15 else torch.int32)
+    order = torch.sort(key, stable=True).indices                                # pixels by cell
+    counts = torch.bincount(taps.base, minlength=res * res)
+    cells = counts.nonzero()[:, 0]
+    quad = quad_texels(lin).transpose(-1, -2).reshape(res * res, d_count, 12)  # [R R, D, 4 x 3]
+    live = (quad != 0).any(-1)                                                  # [R R, D]
+    alive = live.sum(1)
+    amax = int(alive[cells].max()) if cells.numel() else 0
+    first = torch.sort(live.to(torch.int8), dim=1, descending=True, stable=True).indices[:, :amax]
+    world_a = world.T[:, first].permute(1, 0, 2)                                # [R R, 3, amax] live first
+    quad_a = quad.gather(1, first[..., None].expand(-1, -1, 12))                # [R R, amax, 12]
+    masked = hf.kind != "bump"               # on a height-mapped plane n_g is n (_surface_normal): no mask
+    n_s, ng_s = n.index_select(0, order), ng.index_select(0, order)
+    y = torch.zeros(b, 12, dtype=dtype)
+    start = 0
+    for cell, count, a in zip(cells.tolist(), counts[cells].tolist(), alive[cells].tolist()):
+        end = start + count
+        if a:
+            wa, qa = world_a[cell, :, :a], quad_a[cell, :a]
+            for s0 in range(start, end, size):
+                s1 = min(end, s0 + size)
+                w = torch.mm(n_s[s0:s1], wa).clamp_(min=0.0)                   # n . d_i, lit
+                if masked:
+                    w.mul_(torch.mm(ng_s[s0:s1], wa).clamp_(min=0.0).sign_())  # [n_g . d_i > 0]
+                torch.mm(w, qa, out=y[s0:s1])
+        start = end
+    wx, wy = taps.wx.index_select(0, order).to(dtype), taps.wy.index_select(0, order).to(dtype)
+    ux, uy = 1.0 - wx, 1.0 - wy
+    beta = torch.stack([ux * uy, wx * uy, ux * wy, wx * wy], dim=-1)            # [b, 4] bilinear weights
+    out = torch.empty(b, 3, dtype=dtype)
+    out.index_copy_(0, order, torch.bmm(beta.view(b, 1, 4), y.view(b, 4, 3)).view(b, 3))
+    out = torch.where(front[:, None], out, torch.zeros((), dtype=dtype))
+    params = mat.params_at(uv if mat.is_textured else None, b, dtype)          # [b, C] per pixel
+    return params["kd"].to(dtype) * (out * (INV_PI * weight))
+
+
+def _brdf_bounce(hf, px, rows: torch.Tensor, lin: torch.Tensor, world: torch.Tensor, mat, weight: float) -> torch.Tensor:
+    """:func:`gather_bounce` by the model's eval, ``[b, 3]`` for one block: the pixel's frame built
+    once and broadcast over its D directions."""
     dtype = lin.dtype
     b, d_count = rows.numel(), world.shape[0]
     uv = px.uv[rows].to(F64)
@@ -268,17 +399,6 @@ def gather_bounce(hf, px, rows: torch.Tensor, lin: torch.Tensor, world: torch.Te
     frame = shading_frame(ns, ng, tan, view)                                    # [b] frames
     params = mat.params_at(uv if mat.is_textured else None, b, dtype)          # [b, C] per pixel
     zero = torch.zeros((), dtype=dtype)
-    if fast and mat.model == "lambert":
-        cos = frame.n @ world.T                                                 # [b, D] n . d_i
-        keep = (cos > 0) & ((ng @ world.T) > 0) & (dot(frame.n, view) > 0)[:, None]   # lit_side, eval's wo_z
-        w = torch.where(keep, cos, zero)
-        res = lin.shape[0]
-        x = texture.texel_coordinate(uv[:, 0], res)
-        y = texture.texel_coordinate(uv[:, 1], res)
-        idx, beta = texture.bilinear_taps(x, y, res, res)                        # [b, 4] texels, weights
-        corners = lin.reshape(res * res, d_count * 3)[idx.reshape(-1)].reshape(b, 4 * d_count, 3)
-        wb = (beta.to(dtype)[:, :, None] * w[:, None, :]).reshape(b, 1, 4 * d_count)
-        return params["kd"].to(dtype) * (torch.bmm(wb, corners)[:, 0] * (INV_PI * weight))
     lin_px = bilinear(lin, uv)                                                  # [b, D, 3]
     wi_l = Frame(frame.t[:, None], frame.b[:, None], frame.n[:, None]).to_local(world[None])   # [b, D, 3]
     wo_l = frame.to_local(view)                                                 # [b, 3]

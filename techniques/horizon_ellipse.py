@@ -34,8 +34,8 @@ import torch
 from shadelab.brdf.texture import PRECISIONS
 from shadelab.schema import Integer, String
 
-from ._horizon import (F64, HorizonTechnique, bilinear, height_fields, light_local, march_horizons, stored,
-                       texel_uv, visibility_fn)
+from ._horizon import (F64, HorizonTechnique, height_fields, lerp_taps, light_local, march_horizons, quad_texels,
+                       stored, texel_taps, texel_uv, visibility_fn)
 from .common import direct_delta
 from .registry import param, register
 
@@ -62,7 +62,7 @@ def fit_ellipses(elev: torch.Tensor, phis: torch.Tensor) -> torch.Tensor:
 
 
 def conic(coef: torch.Tensor, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
-    """Q(x, y) for coefficients ``[N, 5]`` and points ``[N]``."""
+    """Q(x, y) for coefficients ``[N, 5]`` and points ``[N]`` (or ``[1]``: one point for every row)."""
     return (coef[:, 0] * x * x + coef[:, 1] * x * y + coef[:, 2] * y * y + coef[:, 3] * x + coef[:, 4] * y)
 
 
@@ -96,12 +96,27 @@ class HorizonEllipse(HorizonTechnique):
         return out
 
     def visibility_fn(self, gb, scene, state):
-        """``visibility(light_index, wi [N, 3], dist [N]) -> [N]`` (for direct_delta)."""
-        def test(k, hf, uv, wi):
+        """``visibility(light_index, wi [N, 3], dist [N]) -> [N]`` (for direct_delta).
+
+        Per point, the four texels' coefficients are one gather (``[n, 5, 4]``) blended in
+        :func:`techniques._horizon.bilinear`'s order. One direction for every pixel (a directional
+        light): Q is linear in the coefficients, so Q(x, y) is evaluated at the ``R x R`` texels first
+        ``[R R]`` and each pixel reads one bilinear lookup of it (the same sum regrouped: equal up to
+        rounding)."""
+        def test(k, hf, uv, wi, memo):
+            table = state[f"ellipse_{k}"]
+            if "taps" not in memo:
+                memo["taps"] = texel_taps(uv, table.shape[0])
+            taps = memo["taps"]
             phi, s = light_local(hf, wi)
             r = torch.sqrt((1.0 - s * s).clamp_min(0.0))
-            coef = bilinear(state[f"ellipse_{k}"], uv)
-            return (conic(coef, r * torch.cos(phi), r * torch.sin(phi)) < 1.0) & (s > 0)
+            x, y = r * torch.cos(phi), r * torch.sin(phi)
+            if phi.numel() == 1:
+                q_texels = conic(table.reshape(-1, COEFFICIENTS), x, y).reshape(table.shape[:2])
+                q = lerp_taps(quad_texels(q_texels).index_select(0, taps.base), taps)
+            else:
+                q = conic(lerp_taps(quad_texels(table).index_select(0, taps.base), taps), x, y)
+            return (q < 1.0) & (s > 0)
         return visibility_fn(gb, scene, state, test)
 
     def shade(self, gbuffer, scene, state):

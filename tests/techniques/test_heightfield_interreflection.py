@@ -259,3 +259,58 @@ def test_lambertian_fast_path_is_the_brdf_sum():
     slow = gather_bounce(hf, px, rows, lin, world, mat, 4.0 * torch.pi / 16, fast=False)
     assert float(slow.abs().max()) > 0
     torch.testing.assert_close(fast, slow, rtol=1e-12, atol=1e-12 * float(slow.abs().max()))
+
+
+def test_lambert_direct_is_direct_delta():
+    """The Lambertian direct light without a tangent frame is common.direct_delta's generic loop bit for
+    bit (the same lanes, products and order), in float32 and float64, with a point and a directional
+    light, the horizon map's visibility, and a second Lambertian object (per-object k_d)."""
+    from techniques._horizon import horizon_visibility_fn
+    from techniques.common import direct_delta
+    from techniques.heightfield_interreflection import lambert_direct
+
+    spec = probing.scene_spec(PROBE)
+    spec["objects"].append({"name": "ball", "geometry": {"type": "sphere", "radius": 0.25, "subdivisions": 1},
+                            "transform": {"translate": [0.2, 0.5, 0.1]},
+                            "material": {"type": "lambert", "kd": [0.3, 0.6, 0.2]}})
+    spec["lights"].append({"type": "point", "position": [0.5, 0.6, 0.4], "intensity": [2, 2, 2]})
+    scene = sl.load_scene(spec)
+    tech = technique("heightfield_interreflection", directions=4, resolution=8, azimuths=8)
+    state = tech.precompute(scene)
+    for dtype in (torch.float32, torch.float64):
+        gb = sl.rasterize(scene, 32, 24, dtype=dtype)
+        vis = horizon_visibility_fn(gb, scene, state)
+        fast = lambert_direct(gb, scene, vis)
+        assert torch.equal(fast, direct_delta(gb, scene, visibility=vis, fused=False))
+        assert float(fast.amax()) > 0 and bool((fast == 0).any())          # lit and unlit pixels
+        assert torch.equal(lambert_direct(gb, scene), direct_delta(gb, scene, fused=False))
+
+
+def test_lambertian_fast_path_on_a_height_mapped_plane():
+    """On a height-mapped plane the bounce's n_g is the bumped normal, so the fast path drops the lit-side
+    mask: it still equals the eval sum over every (pixel, direction) pair (float64, 1e-12), in blocks
+    that split the texel cells (block = 7 pixels) as whole."""
+    from techniques.heightfield_interreflection import gather_bounce
+
+    spec = probing.scene_spec("bump_plane")
+    spec["lights"] = [{"type": "directional", "direction": [-1.0, -0.3, 0.3], "irradiance": [2, 2, 2]}]
+    spec["bounces"] = 1
+    height_map = dict(spec["objects"][0]["material"]["height_map"], amplitude=0.15)
+    spec["objects"][0]["material"] = {"type": "lambert", "kd": [0.8, 0.8, 0.8], "height_map": height_map}
+    scene = sl.load_scene(spec, base_dir=probing.SCENES)
+    tech = technique("heightfield_interreflection", directions=16, resolution=8, azimuths=8)
+    state = tech.precompute(scene)
+    gb = sl.rasterize(scene, 32, 24, dtype=torch.float64)
+    hf = height_fields(scene)[0]
+    assert hf.kind == "bump"
+    px = gb.pixels()
+    rows = (px.instance == hf.obj).nonzero()[:, 0]
+    lin = tech.incident_table(scene, hf, state, torch.float64)
+    world = state["dirs"] @ hf.L.T
+    world = world / world.norm(dim=-1, keepdim=True)
+    mat = scene.objects[hf.obj].material
+    slow = gather_bounce(hf, px, rows, lin, world, mat, 4.0 * torch.pi / 16, fast=False)
+    assert float(slow.abs().max()) > 0
+    for block in (None, 7):
+        fast = gather_bounce(hf, px, rows, lin, world, mat, 4.0 * torch.pi / 16, block=block)
+        torch.testing.assert_close(fast, slow, rtol=1e-12, atol=1e-12 * float(slow.abs().max()))
