@@ -19,7 +19,9 @@ Texture layout: ``[R, R, C]`` channel-last, row index along t (the local y axis:
 unlike an image's row 0 at the top), column index along s (the local x axis); texel (i, j) has its
 centre at ``s = -1 + (2j + 1)/R``, ``t = -1 + (2i + 1)/R``. Lookups are bilinear between the four
 nearest texel centres with clamp-to-edge addressing (:func:`shadelab.brdf.texture.sample_2d`:
-``GL_LINEAR`` with ``GL_CLAMP_TO_EDGE``, what the hardware of [36, 51] did)."""
+``GL_LINEAR`` with ``GL_CLAMP_TO_EDGE``, what the hardware of [36, 51] did); a kernel reads all its
+maps in one gather a tap (:func:`lookup_rows`, the same bits), in blocks of pixels that keep the
+gathered texels in the cache (:func:`shade_lights`)."""
 
 from __future__ import annotations
 
@@ -30,11 +32,12 @@ from shadelab import brdf as brdf_module
 from shadelab.brdf import texture
 from shadelab.lighting.parameterizations import paraboloid_project, paraboloid_unproject
 
+from ._chunk import block_size, chunked
 from .common import delta_light_reason, shade_delta
 from .registry import SHADING_CHANNELS, Technique
 
 __all__ = ["texel_centres", "texel_directions", "texel_solid_angle", "to_parabolic", "from_parabolic",
-           "bilinear_stencil", "lookup", "upper", "clamp_difference", "homogeneous_reason", "eval_f",
+           "bilinear_stencil", "lookup", "lookup_rows", "upper", "clamp_difference", "homogeneous_reason", "eval_f",
            "half_difference", "from_half_difference", "shade_lights"]
 
 
@@ -96,10 +99,56 @@ def bilinear_stencil(st: torch.Tensor, res: int) -> tuple[torch.Tensor, torch.Te
     return texture.bilinear_taps(*_texel_xy(st, res), res, res)
 
 
+def _taps(d: torch.Tensor, res: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The bilinear taps of local unit directions ``d`` ``[M, 3]`` on a parabolic map of ``res`` texels a
+    side: (the flat index of the (y0, x0) texel ``[M]`` long, the column and row weights ``[M]``), the
+    taps of :func:`shadelab.brdf.texture.taps_1d` (clamp to edge: the others are +1 and +R)."""
+    sx, sy = _parabolic_components(d)
+    x0, _, wx = texture.taps_1d(texture.texel_coordinate(sx, res, -1.0, 1.0), res, "clamp")
+    y0, _, wy = texture.taps_1d(texture.texel_coordinate(sy, res, -1.0, 1.0), res, "clamp")
+    return y0 * res + x0, wx, wy
+
+
+def _parabolic_components(d: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`to_parabolic` of ``d`` ``[M, 3]`` as two ``[M]`` columns (s, t), the same bits: the
+    paraboloid's (d_x, d_y) / (1 + |d_z|), and the rim's (d_x, d_y) / |(d_x, d_y)| where d_z <= 0."""
+    dx, dy, dz = d.T
+    inv = 1.0 / (1.0 + dz.abs())
+    sx, sy = dx * inv, dy * inv
+    rim = (dz <= 0).nonzero()[:, 0]
+    if rim.numel():
+        st = to_parabolic(d[rim])
+        sx[rim], sy[rim] = st[:, 0], st[:, 1]
+    return sx, sy
+
+
+def lookup_rows(tables: list[torch.Tensor], dirs: list[torch.Tensor]) -> torch.Tensor:
+    """Bilinear, clamp-to-edge lookups of K parabolic maps ``tables`` (each ``[R, R, C]``, one R and C),
+    map k at its own local unit directions ``dirs[k]`` ``[M, 3]`` -> ``[C, K, M]`` (rows: the
+    channels; in the directions' dtype).
+
+    One gather per tap for all K maps (their texels stacked as the columns of one ``[C, K R^2]``
+    table, each map's taps offset by k R^2), filtered as :func:`shadelab.brdf.texture.sample_2d` does,
+    a + w_x (b - a) along the columns, then along the rows: the same bits as :func:`lookup`'s of
+    each map alone."""
+    res, channels, k, m = tables[0].shape[0], tables[0].shape[2], len(tables), dirs[0].shape[0]
+    dtype = dirs[0].dtype
+    rows = torch.cat([t.reshape(res * res, channels) for t in tables]).to(dtype).T.contiguous()   # [C, K R^2]
+    taps = [_taps(d, res) for d in dirs]
+    base = torch.cat([b + i * res * res for i, (b, _, _) in enumerate(taps)])
+    wx = torch.cat([w for _, w, _ in taps]).to(dtype)
+    wy = torch.cat([w for _, _, w in taps]).to(dtype)
+    v00, v01 = rows.index_select(1, base), rows.index_select(1, base + 1)
+    v10, v11 = rows.index_select(1, base + res), rows.index_select(1, base + (res + 1))
+    top = torch.sub(v01, v00).mul_(wx).add_(v00)
+    bottom = torch.sub(v11, v10).mul_(wx).add_(v10)
+    return torch.sub(bottom, top).mul_(wy).add_(top).view(channels, k, m)
+
+
 def lookup(table: torch.Tensor, d: torch.Tensor) -> torch.Tensor:
     """Bilinear, clamp-to-edge lookup of a parabolic map ``table`` ``[R, R, C]`` at local unit directions
-    ``d`` ``[M, 3]`` -> ``[M, C]`` (in ``d``'s dtype)."""
-    return texture.sample_2d(table, *_texel_xy(to_parabolic(d), table.shape[0]))
+    ``d`` ``[M, 3]`` -> ``[M, C]`` (in ``d``'s dtype; :func:`lookup_rows` of one map)."""
+    return lookup_rows([table], [d])[:, 0].T
 
 
 # ------------------------------------------------------------------------------- half/difference
@@ -117,12 +166,18 @@ def _gram_schmidt(h: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
 
 def half_difference(wi: torch.Tensor, wo: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """(h, d) ``[M, 3]`` each: the half vector and the light direction in h's Gram-Schmidt frame
-    (d_z = h . wi = cos theta_d >= 0), both local-frame unit vectors."""
-    h = wi + wo
-    h = h / h.norm(dim=-1, keepdim=True).clamp_min(1e-12)
-    tp, bp = _gram_schmidt(h)
-    d = torch.stack([(wi * tp).sum(-1), (wi * bp).sum(-1), (wi * h).sum(-1)], dim=-1)
-    return h, d
+    (d_z = h . wi = cos theta_d >= 0), both local-frame unit vectors. On components (the frame of
+    :func:`_gram_schmidt` written out: t' = x - h_x h normalised, b' = h x t')."""
+    ix, iy, iz = wi.T
+    hx, hy, hz = wi.T + wo.T
+    inv = 1.0 / (hx * hx + hy * hy + hz * hz).sqrt_().clamp_min_(1e-12)
+    hx, hy, hz = hx.mul_(inv), hy.mul_(inv), hz.mul_(inv)
+    tx, ty, tz = 1.0 - hx * hx, -hx * hy, -hx * hz
+    inv = 1.0 / (tx * tx + ty * ty + tz * tz).sqrt_().clamp_min_(1e-12)
+    tx, ty, tz = tx.mul_(inv), ty.mul_(inv), tz.mul_(inv)
+    bx, by, bz = hy * tz - hz * ty, hz * tx - hx * tz, hx * ty - hy * tx
+    d = torch.stack([ix * tx + iy * ty + iz * tz, ix * bx + iy * by + iz * bz, ix * hx + iy * hy + iz * hz], dim=-1)
+    return torch.stack([hx, hy, hz], dim=-1), d
 
 
 def clamp_difference(h: torch.Tensor, d: torch.Tensor, margin: float) -> torch.Tensor:
@@ -202,12 +257,20 @@ def eval_f(mat, wi: torch.Tensor, wo: torch.Tensor, chunk: int = 1 << 18) -> tor
 
 # ------------------------------------------------------------------------------- shading
 
+#: Rows a pixel is counted for in :func:`shade_lights`' blocks (:func:`techniques._chunk.block_size`:
+#: 2^14 pixels a call of ``brdf_of`` by default), so that the lookups' ``[C, K, n]`` temporaries (C = 3 J
+#: channels, K maps) stay in the cache: with the whole image at once (separable_svd, J = 4, 1024^2) they
+#: were 50 MB each, and the gathers and filters of its two maps took about 3x as long.
+ROWS_PER_PIXEL = 64
+
+
 def shade_lights(gb, scene, state: dict, brdf_of) -> torch.Tensor:
     """Radiance ``[B, H, W, 3]`` in the G-buffer's dtype: for each object group of the foreground,
     sum over the point and directional lights of ``brdf_of(index, wi_l, wo_l) * E * (n . l)`` under the
     hemisphere rule (the one loop, :func:`techniques.common.shade_delta`); ``brdf_of(i, wi_l [n, 3],
     wo_l [n, 3]) -> [n, 3]`` is the technique's approximation of f_r of the material with state index
-    ``i`` (local frame), evaluated only where the light contributes."""
+    ``i`` (local frame), evaluated only where the light contributes, in blocks of
+    :func:`techniques._chunk.block_size` (``per_pixel`` = :data:`ROWS_PER_PIXEL`) pixels a call."""
     px = gb.pixels()
     dtype = gb.dtype
     index = state["material_index"]
@@ -217,10 +280,20 @@ def shade_lights(gb, scene, state: dict, brdf_of) -> torch.Tensor:
         out = torch.zeros(px.count, 3, dtype=dtype)
         cos = wi_l[:, 2].clamp_min(0.0)
         for sel, i in groups:
-            s = sel & lit
-            if not bool(s.any()):
+            idx = (sel & lit).nonzero()[:, 0]
+            k = idx.numel()
+            if k == 0:
                 continue
-            out[s] = brdf_of(i, wi_l[s], wo_l[s]) * cos[s, None]
+            every = k == px.count
+            wi_s, wo_s = (wi_l, wo_l) if every else (wi_l.index_select(0, idx), wo_l.index_select(0, idx))
+            value = torch.empty(k, 3, dtype=dtype)
+            for b in chunked(k, block_size(per_pixel=ROWS_PER_PIXEL)):
+                value[b] = brdf_of(i, wi_s[b], wo_s[b])
+            value *= (cos if every else cos.index_select(0, idx))[:, None]
+            if every:
+                out = value
+            else:
+                out.index_copy_(0, idx, value)
         return out
 
     return px.scatter(shade_delta(gb, scene, term, dtype=dtype))

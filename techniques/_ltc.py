@@ -64,8 +64,8 @@ from shadelab.brdf.microfacet import (ggx_d, ggx_g1, ggx_g1_over_cos, ggx_visibl
 from shadelab.geometry import sampling as S
 
 __all__ = ["MIN_ALPHA", "SAMPLES", "MAX_ITERATIONS", "ggx_lobe", "ltc_eval", "ltc_sample", "fit_table",
-           "cached_table", "lookup", "inverse_from_table", "polygon_form_factor", "clip_to_horizon",
-           "table_axes", "nelder_mead"]
+           "cached_table", "lookup", "inverse_from_table", "polygon_form_factor", "form_factor_components",
+           "clip_to_horizon", "table_axes", "nelder_mead"]
 
 MIN_ALPHA = 1e-4
 SAMPLES = 32
@@ -352,7 +352,8 @@ def cached_table(resolution: int) -> dict:
 def lookup(table: dict, cos_theta: torch.Tensor, alpha: torch.Tensor) -> dict:
     """Bilinear lookups at ``cos_theta``, ``alpha`` ``[N]`` on the table's axes (roughness sqrt(alpha) and
     sqrt(1 - cos theta), node-centred as the authors' LUT_SCALE/LUT_BIAS): ``{"inv": [N, 4],
-    "magnitude": [N], "fresnel": [N]}`` in ``cos_theta``'s dtype; outside the table clamped to its edges."""
+    "magnitude": [N], "fresnel": [N]}`` in ``cos_theta``'s dtype; outside the table clamped to its edges.
+    The four corners are rows of the flattened ``[R^2, 6]`` grid (one ``index_select`` each)."""
     dtype = cos_theta.dtype
     r = table["magnitude"].shape[0]
     fa = (alpha.clamp_min(0.0).sqrt() * (r - 1)).clamp(0.0, r - 1)
@@ -361,8 +362,10 @@ def lookup(table: dict, cos_theta: torch.Tensor, alpha: torch.Tensor) -> dict:
     t0 = ft.floor().long().clamp_max(r - 2)
     wa, wt = (fa - a0.to(dtype))[:, None], (ft - t0.to(dtype))[:, None]
     grid = torch.cat([table["inv"], table["magnitude"][..., None], table["fresnel"][..., None]], dim=-1).to(dtype)
-    v = ((1 - wa) * (1 - wt) * grid[a0, t0] + (1 - wa) * wt * grid[a0, t0 + 1]
-         + wa * (1 - wt) * grid[a0 + 1, t0] + wa * wt * grid[a0 + 1, t0 + 1])
+    flat = grid.reshape(r * r, 6)
+    i00 = a0 * r + t0
+    v = ((1 - wa) * (1 - wt) * flat.index_select(0, i00) + (1 - wa) * wt * flat.index_select(0, i00 + 1)
+         + wa * (1 - wt) * flat.index_select(0, i00 + r) + wa * wt * flat.index_select(0, i00 + r + 1))
     return {"inv": v[:, :4], "magnitude": v[:, 4], "fresnel": v[:, 5]}
 
 
@@ -400,13 +403,10 @@ def clip_to_horizon(p: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     return out.reshape(n, m + 1, 3)[:, :m], valid.sum(1)
 
 
-def polygon_form_factor(p: torch.Tensor) -> torch.Tensor:
-    """The clamped cosine's integral 1/pi integral_P max(0, w_z) dw ``[N]`` over the spherical polygon of
-    the vertices ``p`` ``[N, V, 3]`` (the frame's z the normal; any lengths), after clipping to the
-    upper hemisphere: |sum_edges acos(p_i . p_j) normalize(p_i x p_j) . z| / (2 pi) (Lambert's edge sum,
-    the angle as atan2(|p_i x p_j|, p_i . p_j)). The absolute value makes it two-sided: the caller
-    decides which side emits. 0 for a polygon wholly below the horizon. Component-wise (no
-    ``[N, 2V, 3]`` cross-product or gather temporaries beyond the clipped vertices)."""
+def _compacted_form_factor(p: torch.Tensor) -> torch.Tensor:
+    """:func:`polygon_form_factor` through :func:`clip_to_horizon`'s compacted vertices ``[N]``: every
+    clipped polygon, whatever its corners' sides (the fallback of the component-wise form for polygons
+    that leave the upper hemisphere more than once)."""
     cand, count = clip_to_horizon(p)
     tiny = torch.finfo(p.dtype).tiny
     unit = cand / cand.norm(dim=-1, keepdim=True).clamp_min(tiny)
@@ -423,3 +423,83 @@ def polygon_form_factor(p: torch.Tensor) -> torch.Tensor:
     term = torch.where((j[None] < count[:, None]) & (s > 0), term, torch.zeros_like(term))
     total = term.sum(1).abs() / (2.0 * math.pi)
     return torch.where(count >= 3, total, torch.zeros_like(total))
+
+
+def _roll(a: torch.Tensor) -> torch.Tensor:
+    """``a`` ``[V, M]`` with its rows moved up by one (row j holds vertex j + 1, cyclic)."""
+    return torch.cat([a[1:], a[:1]], dim=0)
+
+
+def _edge_terms(ax, ay, az, bx, by, bz) -> torch.Tensor:
+    """Lambert's edge term atan2(|a x b|, a . b) (a x b)_z / |a x b| ``[V, M]`` of the edges a -> b
+    (components ``[V, M]``, any lengths: the angle and the direction of a x b are scale-free, so the
+    vertices need no normalising); 0 for a degenerate edge (a x b = 0). Fresh tensors, in place after
+    the first products."""
+    tiny = torch.finfo(ax.dtype).tiny
+    cx = torch.mul(ay, bz).sub_(az * by)
+    cy = torch.mul(az, bx).sub_(ax * bz)
+    cz = torch.mul(ax, by).sub_(ay * bx)
+    d = torch.mul(ax, bx).add_(ay * by).add_(az * bz)
+    s = torch.mul(cx, cx).add_(cy * cy).add_(cz * cz).sqrt_()
+    theta = torch.atan2(s, d)
+    return theta.mul_(cz).div_(s.clamp_min_(tiny))
+
+
+def _clipped_form_factor(x, y, z) -> torch.Tensor:
+    """The form factor ``[M]`` of polygons with corners on both sides of the horizon (or all below),
+    components ``[V, M]`` (vertex-major), clipped without compaction. Each edge a -> b is clipped on
+    its own: its end below the horizon moves to the edge's crossing (z = 0 exactly); the clipped
+    polygon's other edge is the horizon arc from the exit crossing to the entry crossing, one of each
+    for a convex polygon (a linear function changes sign at most twice along its boundary). Rows that
+    leave the hemisphere more than once (not convex; rounding at a corner on the horizon) take
+    :func:`_compacted_form_factor`. Masks are multiplications by 0/1: every lane is finite (the
+    crossing parameter is clamped to [0, 1], exact on the edges that cross)."""
+    dtype = x.dtype
+    xb, yb, zb = _roll(x), _roll(y), _roll(z)
+    kf = (z >= 0).to(dtype)                                      # the start is kept
+    kb = _roll(kf)                                               # the end is kept
+    nk, nkb = 1.0 - kf, 1.0 - kb
+    t = torch.div(z, z - zb).clamp_(0.0, 1.0).nan_to_num_(0.0)    # the crossing's parameter along a -> b
+    dx, dy = xb - x, yb - y
+    ta = t * nk                                                  # a kept: 0, else the crossing
+    sb = (t - 1.0).mul_(nkb)                                     # b kept: 0, else the crossing (from b)
+    ax, ay = torch.addcmul(x, ta, dx), torch.addcmul(y, ta, dy)
+    bx, by = torch.addcmul(xb, sb, dx), torch.addcmul(yb, sb, dy)
+    az, bz = z.clamp_min(0.0), zb.clamp_min(0.0)
+    term = _edge_terms(ax, ay, az, bx, by, bz).mul_(1.0 - nk * nkb)       # both ends below: no edge
+    leave, enter = kf * nkb, nk * kb
+    ex, ey = (bx * leave).sum(0), (by * leave).sum(0)             # the exit crossing
+    nx, ny = (ax * enter).sum(0), (ay * enter).sum(0)             # the entry crossing
+    hz = ex * ny - ey * nx
+    horizon = torch.atan2(hz.abs(), ex * nx + ey * ny).mul_(hz.sign())
+    total = term.sum(0).add_(horizon).abs_().div_(2.0 * math.pi)
+    exits = leave.sum(0)
+    if float(exits.max()) > 1.5:
+        idx = (exits > 1.5).nonzero()[:, 0]
+        total[idx] = _compacted_form_factor(torch.stack([x[:, idx].T, y[:, idx].T, z[:, idx].T], dim=-1))
+    return total
+
+
+def form_factor_components(x: torch.Tensor, y: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+    """:func:`polygon_form_factor` ``[M]`` of the polygons whose vertices have the components ``x``,
+    ``y``, ``z`` ``[V, M]`` (vertex-major: row j is every polygon's vertex j; the frame's z the normal;
+    cyclic order, any lengths): Lambert's edge sum over the V edges where every corner is above the
+    horizon (z >= 0), and :func:`_clipped_form_factor` for the polygons that are not."""
+    x, y, z = x.contiguous(), y.contiguous(), z.contiguous()
+    total = _edge_terms(x, y, z, _roll(x), _roll(y), _roll(z)).sum(0).abs_().div_(2.0 * math.pi)
+    lowest = z.amin(0)
+    if z.shape[1] and float(lowest.min()) < 0:
+        idx = (lowest < 0).nonzero()[:, 0]
+        total[idx] = _clipped_form_factor(x[:, idx], y[:, idx], z[:, idx])
+    return total
+
+
+def polygon_form_factor(p: torch.Tensor) -> torch.Tensor:
+    """The clamped cosine's integral 1/pi integral_P max(0, w_z) dw ``[N]`` over the spherical polygon of
+    the vertices ``p`` ``[N, V, 3]`` (the frame's z the normal; any lengths), after clipping to the
+    upper hemisphere: |sum_edges acos(p_i . p_j) normalize(p_i x p_j) . z| / (2 pi) (Lambert's edge sum,
+    the angle as atan2(|p_i x p_j|, p_i . p_j)). The absolute value makes it two-sided: the caller
+    decides which side emits. 0 for a polygon wholly below the horizon. Component-wise
+    (:func:`form_factor_components`: no clipping where every corner is above the horizon, and no
+    compaction of the clipped vertices where some are not)."""
+    return form_factor_components(p[..., 0].T, p[..., 1].T, p[..., 2].T)

@@ -28,7 +28,8 @@ Precompute (per distinct material, per colour channel), as [51] does:
   p -> c p, q -> q / c^2).
 
 Shading per pixel and point or directional light (hemisphere rule of :mod:`shadelab.brdf.shading`): the three
-bilinear lookups p(l) q(h) p(v) (or r(v)), times E (n . l), the cosine applied analytically as [51] does.
+bilinear lookups p(l) q(h) p(v) (or r(v)), read in one gather a tap (:func:`techniques._factor.lookup_rows`),
+times E (n . l), the cosine applied analytically as [51] does.
 The fit error (relative RMS of the reconstructed f over the samples, as shading looks it up) is recorded
 in the state as ``fit_relerr_i``. The precompute reads materials only, so moving a light reuses it. No
 shadows. Knob: ``resolution``.
@@ -143,7 +144,8 @@ def reconstruct(tables: list[torch.Tensor], wi: torch.Tensor, wo: torch.Tensor) 
     wh = wh / wh.norm(dim=-1, keepdim=True).clamp_min(1e-12)
     p, q = tables[0], tables[1]
     r = tables[2] if len(tables) == 3 else p
-    return fx.lookup(p, wi) * fx.lookup(q, wh) * fx.lookup(r, wo)
+    v = fx.lookup_rows([p, q, r], [wi, wh, wo])                                # [3, (p, q, r), M]: one gather a tap
+    return (v[:, 0] * v[:, 1] * v[:, 2]).T
 
 
 def is_reciprocal(mat) -> bool:

@@ -51,14 +51,14 @@ from dataclasses import dataclass
 
 import torch
 
-from shadelab.brdf.shading import front_facing
+from shadelab.brdf.shading import dot, front_facing, shading_frame
 from shadelab.lighting.lights import PointLight, RectLight, scene_lights
 from shadelab.schema import Integer, String
 
 from . import _ltc
 from ._chunk import block_size, chunked
-from .common import (DELTA_LIGHT_TYPES, delta_lights, direct_delta, model_reason,
-                     object_groups, pixel_frame)
+from ._fused import keep, lit_bits
+from .common import DELTA_LIGHT_TYPES, delta_lights, direct_delta, model_reason
 from .registry import SHADING_CHANNELS, Technique, param, register
 
 __all__ = ["LtcArea", "Params", "VARIANTS", "POINT_INTENSITY", "point_intensity", "rect_lights"]
@@ -95,21 +95,29 @@ def point_intensity(light: RectLight, choice: str = POINT_INTENSITY) -> torch.Te
 
 
 def _materials(scene, px, dtype):
-    """Per-pixel (k_d, k_s, f0 ``[N, 3]``, alpha ``[N]``): ``lambert`` has k_s = 0."""
+    """Per-pixel (k_d, k_s, f0 ``[3, N]`` (rows: the channels), alpha ``[N]``): ``lambert`` has k_s = 0.
+    Constants are filled per object, textures sampled at the object's pixels (float64 uv, as
+    :func:`techniques.common.object_groups` samples them)."""
     n = px.count
-    kd = torch.zeros(n, 3, dtype=dtype)
-    ks = torch.zeros(n, 3, dtype=dtype)
-    f0 = torch.ones(n, 3, dtype=dtype)
-    alpha = torch.ones(n, dtype=dtype)
-    groups = object_groups(scene, px, dtype)
-    for sel, model, params in groups:
-        m = int(sel.sum())
-        kd[sel] = params["kd"].to(dtype).expand(m, 3)
-        if model.key == "ggx":
-            ks[sel] = params["ks"].to(dtype).expand(m, 3)
-            f0[sel] = params["f0"].to(dtype).expand(m, 3)
-            alpha[sel] = params["alpha"].to(dtype)[:, 0].expand(m)
-    return kd, ks, f0, alpha, groups
+    kd = torch.zeros(3, n, dtype=dtype)
+    ks = torch.zeros(3, n, dtype=dtype)
+    f0 = torch.ones(3, n, dtype=dtype)
+    alpha = torch.ones(1, n, dtype=dtype)
+    textured = any(o.material.is_textured for o in scene.objects)
+    uv = px.material_uv().to(torch.float64) if textured else None
+    for k, sel in px.objects():
+        mat = scene.objects[k].material
+        idx = sel.nonzero()[:, 0]
+        names = ("kd", "ks", "f0", "alpha") if mat.model == "ggx" else ("kd",)
+        for name, rows in zip(names, (kd, ks, f0, alpha)):
+            value = mat.params[name]
+            if isinstance(value, torch.Tensor):             # a constant [C]: one fill per row
+                value = value.to(dtype).expand(rows.shape[0])
+                for c in range(rows.shape[0]):
+                    rows[c].index_fill_(0, idx, float(value[c]))
+            else:
+                rows[:, idx] = mat.sample(name, uv[idx], idx.numel()).to(dtype).T[:rows.shape[0]]
+    return kd, ks, f0, alpha[0]
 
 
 @register("ltc_area")
@@ -160,53 +168,90 @@ class LtcArea(Technique):
 
     def _ltc(self, px, scene, state, dtype) -> torch.Tensor:
         """``[N, 3]``: the LTC integral of every rect light at the foreground pixels (world frame), in
-        blocks of a quarter of :data:`techniques._chunk.DEFAULT_BLOCK` pixels (:func:`techniques._chunk.chunked`), so that the ``[n, 8, 3]``
-        clipped polygons of one block are the largest temporaries."""
-        frame = pixel_frame(px)
+        blocks of :data:`techniques._chunk.DEFAULT_BLOCK` pixels (:func:`techniques._chunk.chunked`);
+        :func:`_ltc_block` works on rows (``[3, n]`` vectors and colours, ``[4, n]`` corner components)."""
         view = px.view.to(dtype)
-        kd, ks, f0, alpha, _ = _materials(scene, px, dtype)
+        ns, ng = px.shading_normal.to(dtype), px.geometric_normal.to(dtype)
+        n = ns.clone()                                   # the hemisphere rule's normal (pixel_frame's n)
+        away = (dot(ns, view) <= 0).nonzero()[:, 0]
+        if away.numel():
+            n[away] = ng[away]
+        kd, ks, f0, alpha = _materials(scene, px, dtype)
         visible = front_facing(px.geometric_normal, px.view)
-        x = px.position.to(dtype)
+        rows = [t.T.contiguous() for t in (n, view, px.position.to(dtype))] + [kd, ks, f0]
         table = {k: state[k] for k in ("inv", "magnitude", "fresnel")}
         lights = [(torch.stack([c, c + u, c + u + v, c + v]), c, light.normal.to(dtype), light.radiance.to(dtype))
                   for light in rect_lights(scene)
                   for c, u, v in [tuple(t.to(dtype) for t in (light.corner, light.u, light.v))]]
-        out = torch.zeros(px.count, 3, dtype=dtype)
-        for s in chunked(px.count, block_size(per_pixel=4)):     # ~10 [n, 8, 3] temporaries alive
-            out[s] = _ltc_block(frame.n[s].to(dtype), frame.t[s].to(dtype), view[s], x[s], visible[s],
-                                kd[s], ks[s], f0[s], alpha[s], table, lights)
-        return out
+        spec_on = (ks > 0).any(0)
+        out = torch.empty(3, px.count, dtype=dtype)
+        for s in chunked(px.count, block_size()):
+            spec = spec_on[s].nonzero()[:, 0]
+            out[:, s] = _ltc_block(*(r[:, s] for r in rows), visible[s], alpha[s], spec, table, lights,
+                                   lambda i, s=s: _frame_tangent(px, dtype, s, i))
+        return out.T
 
 
-def _ltc_block(n, t, view, x, visible, kd, ks, f0, alpha, table, lights) -> torch.Tensor:
-    """One block of :meth:`LtcArea._ltc`: ``[n, 3]`` from the hemisphere rule's normal and tangent, the
-    view, the position ``[n, 3]`` (world), the eye test ``[n]``, the materials ``[n, 3]`` / ``[n]``, the
-    LTC table and the lights ``(corners [4, 3], corner, normal, radiance)`` (world)."""
+def _frame_tangent(px, dtype, s: slice, i: torch.Tensor) -> torch.Tensor:
+    """The hemisphere rule's tangent ``[k, 3]`` (world, :func:`techniques.common.pixel_frame`'s) of the
+    pixels ``i`` of block ``s``: the view's tangential part where the view is along the normal."""
+    rows = torch.arange(px.count)[s][i]
+    return shading_frame(px.shading_normal[rows], px.geometric_normal[rows], px.tangent[rows],
+                         px.view[rows]).t.to(dtype)
+
+
+def _ltc_block(n, view, x, kd, ks, f0, visible, alpha, spec, table, lights, tangent) -> torch.Tensor:
+    """One block of :meth:`LtcArea._ltc`: ``[3, n]`` (rows: colour channels) from the hemisphere rule's
+    normal, the view, the position (world) and the materials k_d, k_s, f0, all ``[3, n]`` (rows: the
+    components), the eye test and alpha ``[n]``, the pixels ``spec`` ``[k]`` with k_s > 0 (the only
+    ones whose M^-1 polygon is integrated), the LTC table, the lights ``(corners [4, 3], corner,
+    normal, radiance)`` (world) and ``tangent(pixels) -> [k, 3]``, the frame's tangent where the view
+    is along the normal.
+
+    On components: the pixel's frame (t1 the view's part orthogonal to n, t2 = n x t1, n), the rect's
+    corners in it as ``[4, n]`` x, y, z, and M^-1 (whose (1, 1) entry is 1 and the rest of its middle
+    row and column 0) applied to the k_s pixels' x and z alone; the diffuse and the specular polygons
+    are integrated in one :func:`techniques._ltc.form_factor_components` call (``[4, n + k]``)."""
     dtype = view.dtype
-    cos_v = (view * n).sum(-1)
-    t1 = view - cos_v[:, None] * n
-    length = t1.norm(dim=-1, keepdim=True)
+    m = view.shape[1]
+    nx, ny, nz = n
+    vx, vy, vz = view
+    ox, oy, oz = x
+    cos_v = vx * nx + vy * ny + vz * nz
+    t1x, t1y, t1z = vx - cos_v * nx, vy - cos_v * ny, vz - cos_v * nz
+    length = (t1x * t1x + t1y * t1y + t1z * t1z).sqrt_()
+    inv = 1.0 / length.clamp_min(torch.finfo(dtype).tiny)
+    t1x, t1y, t1z = t1x.mul_(inv), t1y.mul_(inv), t1z.mul_(inv)
     # at normal incidence the lobe is isotropic about n: any tangent serves (the frame's own)
-    t1 = torch.where(length > 1e-6, t1 / length.clamp_min(torch.finfo(dtype).tiny), t)
-    t2 = torch.linalg.cross(n, t1, dim=-1)
-    basis = torch.stack([t1, t2, n], dim=1)                                           # [n, 3 (rows), 3]
-    spec_on = (ks > 0).any(-1)
-    any_spec = bool(spec_on.any())
-    look = _ltc.lookup(table, cos_v.clamp(0.0, 1.0), alpha)
-    minv = _ltc.inverse_from_table(look["inv"])                                        # [n, 3, 3]
-    scale = f0 * look["magnitude"][:, None] + (1.0 - f0) * look["fresnel"][:, None]
-    out = torch.zeros_like(view)
+    along = (length <= 1e-6).nonzero()[:, 0]
+    if along.numel():
+        t = tangent(along)
+        t1x[along], t1y[along], t1z[along] = t[:, 0], t[:, 1], t[:, 2]
+    t2x, t2y, t2z = ny * t1z - nz * t1y, nz * t1x - nx * t1z, nx * t1y - ny * t1x
+    k = spec.numel()
+    if k:
+        look = _ltc.lookup(table, cos_v[spec].clamp(0.0, 1.0), alpha[spec])
+        m00, m02, m20, m22 = look["inv"].T.contiguous()
+        f0s = f0[:, spec]
+        scale = ks[:, spec] * (f0s * look["magnitude"] + (1.0 - f0s) * look["fresnel"])      # [3, k]
+    basis = [(t1x, t1y, t1z), (t2x, t2y, t2z), (nx, ny, nz)]
+    out = torch.zeros(3, m, dtype=dtype)
     for corners, c, normal, radiance in lights:
-        rel = corners[None] - x[:, None]                                               # [n, 4, 3]
-        local = torch.bmm(rel, basis.transpose(1, 2))                                  # basis @ rel, per vertex
-        front = ((x - c) * normal).sum(-1) > 0
-        diffuse = _ltc.polygon_form_factor(local)
-        if any_spec:
-            spec = _ltc.polygon_form_factor(torch.bmm(local, minv.transpose(1, 2)))
-            spec = torch.where(spec_on, spec, torch.zeros_like(spec))
-            value = kd * diffuse[:, None] + ks * scale * spec[:, None]
-        else:                                   # k_s = 0 everywhere in the block: the same sum, spec = 0
-            value = kd * diffuse[:, None] + ks * scale * torch.zeros_like(diffuse)[:, None]
+        rx = corners[:, 0, None] - ox                                                 # [4, n]
+        ry = corners[:, 1, None] - oy
+        rz = corners[:, 2, None] - oz
+        lx, ly, lz = (torch.mul(rx, bx).addcmul_(ry, by).addcmul_(rz, bz) for bx, by, bz in basis)
+        if k:
+            sx, sz = lx.index_select(1, spec), lz.index_select(1, spec)
+            ff = _ltc.form_factor_components(torch.cat([lx, sx * m00 + sz * m02], dim=1),
+                                             torch.cat([ly, ly.index_select(1, spec)], dim=1),
+                                             torch.cat([lz, sx * m20 + sz * m22], dim=1))
+        else:
+            ff = _ltc.form_factor_components(lx, ly, lz)
+        value = kd * ff[:m]
+        if k:
+            value.index_add_(1, spec, scale * ff[m:])
+        front = (ox - c[0]) * normal[0] + (oy - c[1]) * normal[1] + (oz - c[2]) * normal[2] > 0
         lit = front & visible
-        out = out + torch.where(lit[:, None], value * radiance, torch.zeros((), dtype=dtype))
+        out += keep(value.mul_(radiance[:, None]), lit_bits(lit, dtype).expand(3, m))
     return out

@@ -43,7 +43,7 @@ Factors are stored as signed float32 textures (the floating-point textures a 200
 split signs and scaled into 8 bits on older hardware, which we do not model). Shading per pixel and point
 or directional light (the hemisphere rule of :mod:`shadelab.brdf.shading`): sum_j of the two bilinear
 clamp-to-edge lookups, clamped at 0 (the frame buffer clamps negative colours), times E (n . l) with E =
-I/r^2. The precompute reads materials only, so moving a light reuses it (dynamic lighting). No shadows.
+I/r^2; the J terms of both maps are read in one gather a tap (:func:`techniques._factor.lookup_rows`). The precompute reads materials only, so moving a light reuses it (dynamic lighting). No shadows.
 
 Knobs: ``terms`` (J; nested for ``standard``, an exact truncated SVD whose table error never grows with J;
 for ``half_difference`` the EM fill depends on J, and its table error fell with J in every case measured),
@@ -205,9 +205,8 @@ class SeparableSVD(fx.Factorization):
         else:
             a, b = fx.half_difference(wi_l, wo_l)
         n = wi_l.shape[0]
-        ga = fx.lookup(g, a).reshape(n, -1, 3)
-        hb = fx.lookup(h, b).reshape(n, -1, 3)
-        return (ga * hb).sum(1).clamp_min(0.0)
+        v = fx.lookup_rows([g, h], [a, b]).view(-1, 3, 2, n)                   # [J, 3, (g, h), n]: one gather a tap
+        return (v[:, :, 0] * v[:, :, 1]).sum(0).clamp_min_(0.0).T
 
     def shade(self, gbuffer, scene, state):
         """Radiance ``[B, H, W, 3]`` (the G-buffer's dtype), 0 on the background."""

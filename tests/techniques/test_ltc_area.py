@@ -425,3 +425,82 @@ def test_the_component_wise_form_factor_equals_the_sorted_clip():
     assert {0, 3, 4, 5} <= counts
     k = torch.arange(cand.shape[1])[None] < count[:, None]
     assert (cand[~k] == 0).all() and (cand[k][:, 2] >= 0).all()
+
+
+# ------------------------------------------------------------------------ the component-wise kernel (issue 14)
+
+def test_a_planar_convex_quad_leaves_the_hemisphere_once():
+    """Rect lights seen from random points and normals (planar convex quads, their M^-1 images too):
+    the component-wise clip (each edge clipped alone, one horizon arc from the exit to the entry)
+    equals the sorted clip to rounding, with every count of corners below the horizon, and never
+    needs the compacted fallback (at most one exit per polygon)."""
+    g = torch.Generator().manual_seed(3)
+    spec = {"position": [-0.6, 0.4, -0.5], "u": [1.2, 0.0, 0.1], "v": [0.1, 0.5, 0.6]}
+    x = torch.randn(3000, 3, generator=g, dtype=F64) * 0.8
+    n = torch.nn.functional.normalize(torch.randn(3000, 3, generator=g, dtype=F64), dim=-1)
+    local = _local(x, n, _corners(spec))
+    minv = torch.eye(3, dtype=F64).repeat(3000, 1, 1)
+    minv[:, 0, 0], minv[:, 0, 2] = 1.0 + 3.0 * torch.rand(3000, generator=g, dtype=F64), torch.randn(3000, generator=g, dtype=F64)
+    polys = torch.cat([local, torch.einsum("nij,nvj->nvi", minv, local)])
+    below = (polys[..., 2] < 0).sum(1)
+    assert {0, 1, 2, 3, 4} <= set(below.tolist())
+    x_, y_, z_ = (polys[..., k].T.contiguous() for k in range(3))
+    kept = (z_ >= 0).double()
+    assert int((kept * (1.0 - torch.roll(kept, -1, 0))).sum(0).max()) == 1        # one exit at most
+    for dtype, eps in ((F64, 1e-13), (torch.float32, 1e-6)):
+        q = polys.to(dtype)
+        got, want = _ltc.polygon_form_factor(q), _sorted_clip_form_factor(q)
+        assert torch.allclose(got, want, rtol=eps, atol=eps), float((got - want).abs().max())
+
+
+def _matrix_form(tech, scene, gb, state) -> torch.Tensor:
+    """The LTC integral ``[B, H, W, 3]`` as the kernel before issue 14 wrote it: the frame's basis as a
+    ``[N, 3, 3]`` matrix product, M^-1 as a matrix, every pixel's both polygons through the compacted
+    clip, the materials through object_groups."""
+    from shadelab.brdf.shading import front_facing
+    from techniques.common import object_groups, pixel_frame
+
+    px = gb.pixels()
+    dtype = gb.dtype
+    frame = pixel_frame(px)
+    n, view, x = frame.n, px.view, px.position
+    kd, ks = torch.zeros(px.count, 3, dtype=dtype), torch.zeros(px.count, 3, dtype=dtype)
+    f0, alpha = torch.ones(px.count, 3, dtype=dtype), torch.ones(px.count, dtype=dtype)
+    for sel, model, params in object_groups(scene, px, dtype):
+        kd[sel] = params["kd"].expand(int(sel.sum()), 3)
+        if model.key == "ggx":
+            ks[sel], f0[sel] = params["ks"].expand(int(sel.sum()), 3), params["f0"].expand(int(sel.sum()), 3)
+            alpha[sel] = params["alpha"][:, 0]
+    cos_v = (view * n).sum(-1)
+    t1 = view - cos_v[:, None] * n
+    length = t1.norm(dim=-1, keepdim=True)
+    t1 = torch.where(length > 1e-6, t1 / length, frame.t)
+    basis = torch.stack([t1, torch.linalg.cross(n, t1, dim=-1), n], dim=1)
+    look = _ltc.lookup(state, cos_v.clamp(0.0, 1.0), alpha)
+    minv = _ltc.inverse_from_table(look["inv"])
+    scale = f0 * look["magnitude"][:, None] + (1.0 - f0) * look["fresnel"][:, None]
+    out = torch.zeros(px.count, 3, dtype=dtype)
+    for light in rect_lights(scene):
+        c, u, v = (t.to(dtype) for t in (light.corner, light.u, light.v))
+        local = torch.bmm(torch.stack([c, c + u, c + u + v, c + v])[None] - x[:, None], basis.transpose(1, 2))
+        diffuse = _ltc._compacted_form_factor(local)
+        spec = _ltc._compacted_form_factor(torch.bmm(local, minv.transpose(1, 2)))
+        value = (kd * diffuse[:, None] + ks * scale * spec[:, None]) * light.radiance.to(dtype)
+        lit = (((x - c) * light.normal.to(dtype)).sum(-1) > 0) & front_facing(px.geometric_normal, view)
+        out += torch.where(lit[:, None], value, 0.0)
+    return px.scatter(out)
+
+
+@pytest.mark.parametrize("name", ["ggx_sphere_rect", "rect_ground"])
+def test_the_component_wise_kernel_is_the_matrix_form(probes, name):
+    """The kernel on components (the frame as three columns, M^-1's four entries, the k_s pixels' M^-1
+    polygons alone, the clip without compaction) equals the matrix form it replaced: to 1e-12 of the
+    image's maximum on a float64 G-buffer (both cameras), to 2e-6 on a float32 one."""
+    scene = probes.scene(name)
+    tech = technique("ltc_area", lut_resolution=R_TEST)
+    state = tech.prepare(scene)
+    for dtype, eps in ((F64, 1e-12), (torch.float32, 2e-6)):
+        gb = sl.rasterize(scene, 48, 36, dtype=dtype)
+        got, want = tech.shade(gb, scene, state), _matrix_form(tech, scene, gb, state)
+        assert got.dtype == dtype and float(want.max()) > 0
+        assert float((got - want).abs().max()) <= eps * float(want.abs().max()), (dtype, float((got - want).abs().max()))
