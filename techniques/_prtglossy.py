@@ -42,18 +42,20 @@ since the reflectors' albedos tint the bounced light.
 Shading (Eq. 51; the BRDF integration of ``kautz_sh_brdf`` [38], :mod:`techniques._shbrdf`): per
 vertex the transferred radiance ``T_p L`` ``[V, n^2, 3]`` (world frame), Gouraud-interpolated to each
 pixel with the G-buffer's exact barycentrics, rotated into the pixel's tangent frame (the hemisphere
-rule's frame, Eq. 47: ``sh_rotation_blocks``), and dotted with the BRDF product's coefficients c(v)
-looked up at the pixel's local view direction (the parabolic view table of each distinct material,
+rule's frame, Eq. 47: the zxzxz factorisation of :func:`shadelab.lighting.sh.rotate_pairs`), and dotted
+with the BRDF product's coefficients c(v) looked up at the pixel's local view direction (the parabolic view table of each distinct material,
 with the same split for textured linear parameters: :data:`techniques._shbrdf.LINEAR`). Since ``T_p L`` for T = I is the
 lighting itself at every vertex and Gouraud interpolation of a constant is exact, the unshadowed
 transfer gives ``kautz_sh_brdf``'s image exactly (up to the clamp: negative values of the truncated
 expansion, ringing that shadowed transfer makes more frequent, are clamped at 0 here).
 
-Memory and speed (issue 14): :func:`shade_radiance` walks each object's compacted pixels in fixed-size
-blocks (:mod:`techniques._chunk`), interpolating, rotating and looking up per block, so that its
-``[b, n^2, 3]`` and rotation-block temporaries are bounded by the block and not by the image; a
-material's base and linear-parameter view tables are looked up side by side in one bilinear read.
-Every pixel is independent: the image does not depend on the block size (to float rounding).
+Memory and speed (issue 14): :func:`shade_radiance` walks each object's compacted pixels in blocks
+(:mod:`techniques._chunk`): per block of up to 2^16 pixels the per-pixel scalars (frame, its Euler
+angles, the view-table texels and weights), and within it per block of
+:data:`techniques._shbrdf.KERNEL_BLOCK` pixels the per-coefficient work (interpolation and lookup as fused
+weighted gathers, the rotation, the dot product), whose ``[n^2, 3, b]`` temporaries stay in the cache. A
+material's base and linear-parameter view tables are looked up side by side in one gather. Every pixel
+is independent: the image does not depend on the block size (to float rounding).
 
 Also here (the lighting's projection is :func:`techniques.common.environment_sh`, as ``prt_diffuse``'s): the
 ``supports`` rules both techniques share (:func:`reason`).
@@ -66,10 +68,9 @@ import math
 import torch
 
 from shadelab.brdf.shading import front_facing, shading_frame
-from shadelab.lighting.sh import sh_eval, sh_rotation_blocks
+from shadelab.lighting.sh import pair_order, rotate_pairs, sh_eval
 from shadelab.raster.surface import SceneArrays
 
-from . import _factor as PM
 from . import _shbrdf as SB
 from ._chunk import block_size, chunked
 from ._transfer import (
@@ -216,36 +217,6 @@ def transferred_radiance(T: torch.Tensor, light: torch.Tensor, count: int) -> to
     return out.expand(count, -1, -1) if out.shape[0] == 1 else out
 
 
-def _pixel_interpolator(gbuffer, values: torch.Tensor):
-    """A function of pixel rows ``[b]`` (indices into the compacted foreground) giving ``values``
-    ``[V, C]`` (per vertex, all objects in scene order) interpolated there with the G-buffer's exact
-    barycentrics: ``[b, C]`` in ``values``' dtype (three gathered rows weighted and summed per block, so
-    that no ``[N, 3, C]`` gather of the whole image is ever made; GBuffer.interpolate_compact's
-    arithmetic in ``values``' dtype), from the G-buffer's float64 barycentrics ``[N, 3]``
-    (:meth:`~shadelab.raster.gbuffer.GBuffer.foreground_barycentric`)."""
-    px = gbuffer.pixels()
-    arrays = SceneArrays.of(gbuffer.scene)
-    corner_ids = arrays.faces[arrays.face_offsets[px.instance] + px.triangle]                # [N, 3] vertices
-    bary = gbuffer.foreground_barycentric()                                                  # [N, 3]
-
-    def at(rows: torch.Tensor) -> torch.Tensor:
-        ids, w = corner_ids[rows], bary[rows].to(values.dtype)                               # [b, 3] each
-        out = values[ids[:, 0]] * w[:, 0:1]                                                  # [b, C]
-        out.addcmul_(values[ids[:, 1]], w[:, 1:2])
-        return out.addcmul_(values[ids[:, 2]], w[:, 2:3])
-
-    return at
-
-
-def _material_tables(state: dict, i: int, dtype: torch.dtype) -> tuple[torch.Tensor, list[str]]:
-    """Material ``i``'s view tables side by side, ``[R, R, (1 + P) n^2 3]`` in ``dtype`` (``base_i``
-    then ``unit_i_<p>`` for each of its P linear textured parameters), so that one bilinear lookup
-    per pixel serves them all (the lookup is channel-wise: the same values as P + 1 lookups)."""
-    linear = list(state[f"linear_{i}"])
-    parts = [state[f"base_{i}"]] + [state[f"unit_{i}_{p}"] for p in linear]
-    return torch.cat(parts, dim=-1).to(dtype), linear
-
-
 def shade_radiance(gbuffer, scene, state: dict, radiance: torch.Tensor, block: int | None = None) -> torch.Tensor:
     """Eq. 51 at the foreground pixels: the per-vertex transferred radiance ``radiance`` ``[V, n^2, 3]``
     (world SH) interpolated with the exact barycentrics, rotated into each pixel's (t, b, n) frame
@@ -255,40 +226,55 @@ def shade_radiance(gbuffer, scene, state: dict, radiance: torch.Tensor, block: i
     deep shadow mostly) clamped at 0.
 
     The per-pixel work runs object by object over blocks of ``block`` compacted pixels
-    (:func:`techniques._chunk.chunked`; default :data:`techniques._chunk.DEFAULT_BLOCK`): its
-    ``[b, n^2, 3]`` and rotation-block temporaries are bounded by the block, not the image, and the
-    result is the same for every block size (every pixel is independent)."""
+    (:func:`techniques._chunk.chunked`; default :data:`techniques._shbrdf.KERNEL_BLOCK`, small enough that a
+    block's temporaries stay in the cache), and the result is the same for every block size (every
+    pixel is independent). Per block (issue 14): the interpolation and the bilinear view-table lookup
+    are each one fused weighted gather (:func:`techniques._shbrdf.gather_sum`) over tables whose
+    coefficients are in the pair layout (:func:`shadelab.lighting.sh.pair_order`), and the rotation is
+    the zxzxz factorisation applied to the interpolated vectors, coefficient-major ``[n^2, 3, b]``
+    (:func:`shadelab.lighting.sh.rotate_pairs`): no rotation matrix is built per pixel."""
     px = gbuffer.pixels()
     dtype = gbuffer.dtype
     bands = int(state["bands"])
     v, k = radiance.shape[:2]
-    interp = _pixel_interpolator(gbuffer, radiance.reshape(v, k * 3).to(dtype))
+    values = radiance.to(dtype)[:, pair_order(bands)].reshape(v, k * 3).contiguous()        # [V, K 3] pair layout
+    arrays = SceneArrays.of(gbuffer.scene)
+    corners = arrays.faces[arrays.face_offsets[px.instance] + px.triangle]                   # [N, 3] vertices
+    bary = gbuffer.foreground_barycentric().to(dtype)                                        # [N, 3]
     ns, ng, tan, view = px.shading_normal, px.geometric_normal, px.tangent, px.view.to(dtype)
     out = torch.zeros(px.count, 3, dtype=dtype)
     index = state["material_index"]
-    size = block_size(block)
-    zero = torch.zeros((), dtype=dtype)
+    outer = block_size(block)
+    inner = min(outer, SB.KERNEL_BLOCK)
+    res = int(state["resolution"])
     tables: dict[int, tuple[torch.Tensor, list[str]]] = {}
     for sel, _model, P in object_groups(scene, px, dtype):
         rows_all = sel.nonzero()[:, 0]
         i = index[int(px.instance[rows_all[0]])]
         if i not in tables:
-            tables[i] = _material_tables(state, i, dtype)
+            linear = list(state[f"linear_{i}"])
+            parts = [state[f"base_{i}"]] + [state[f"unit_{i}_{p}"] for p in linear]
+            tables[i] = SB.pair_tables(parts, dtype), linear                                # [R^2, (1 + P) K 3]
         table, linear = tables[i]
-        for s in chunked(rows_all.numel(), size):
-            rows = rows_all[s]
-            frame = shading_frame(ns[rows], ng[rows], tan[rows], view[rows])
-            wo = frame.to_local(view[rows])                                                  # [b, 3] local
-            lp = interp(rows).reshape(-1, k, 3)                                              # [b, K, 3] world SH
-            blocks = sh_rotation_blocks(SB.frame_rotation(frame), bands)
-            local = torch.cat([torch.bmm(blk, lp[:, l * l:(l + 1) ** 2]) for l, blk in enumerate(blocks)], dim=1)
-            c_all = PM.lookup(table, wo).reshape(rows.numel(), 1 + len(linear), k, 3)         # [b, 1 + P, K, 3]
-            c = c_all[:, 0]
-            for j, p in enumerate(linear):
-                c = c + P[p][s].to(dtype)[:, None, :] * c_all[:, 1 + j]
-            res = SB.dot(local, c)                                                            # [b, 3]
-            res = torch.where(front_facing(ng[rows], view[rows])[:, None], res, zero)
-            out[rows] = res.clamp_min(0.0)
+        for so in chunked(rows_all.numel(), outer):          # per-pixel scalars: frame, angles, texel weights
+            rows_o = rows_all[so]
+            frame = shading_frame(ns[rows_o], ng[rows_o], tan[rows_o], view[rows_o])
+            trig = SB.frame_trig(frame, bands)                                               # [n - 1, b] each
+            cols, w = SB.lookup_weights(frame.to_local(view[rows_o]), res)                   # [b, 4] each
+            front = front_facing(ng[rows_o], view[rows_o])
+            lin = [P[p][so].to(dtype) for p in linear]
+            for si in chunked(rows_o.numel(), inner):        # per-coefficient work, in the cache
+                rows = rows_o[si]
+                b = rows.numel()
+                lp = SB.gather_sum(corners[rows], bary[rows], values)                        # [b, K 3] world SH
+                local = rotate_pairs([t[:, si] for t in trig], lp.t().contiguous().view(k, 3, b), bands)
+                c_all = SB.gather_sum(cols[si], w[si], table).view(b, 1 + len(linear), k, 3)
+                c = c_all[:, 0]
+                for j in range(len(linear)):
+                    c = c.addcmul(lin[j][si][:, None, :], c_all[:, 1 + j])
+                c = c.reshape(b, k * 3).t().contiguous().view(k, 3, b)                       # [K, 3, b]
+                res_b = (local * c).sum(0).t()                                               # [b, 3]
+                out[rows] = torch.where(front[si][:, None], res_b, 0.0).clamp_min_(0.0)
     return px.scatter(out)
 
 

@@ -27,8 +27,8 @@ import torch
 from shadelab import brdf as brdf_module
 from shadelab.brdf.albedo import hemisphere_quadrature
 from shadelab.brdf.shading import Frame
-from shadelab.brdf.texture import Texture
-from shadelab.lighting.sh import sh_bands, sh_eval, sh_rotation_blocks
+from shadelab.brdf.texture import Texture, taps_1d, texel_coordinate
+from shadelab.lighting.sh import euler_trig, pair_order, rotate_shared, sh_bands, sh_eval, sh_rotation_blocks
 
 from . import _factor as PM
 from .common import distinct_materials
@@ -36,9 +36,14 @@ from .common import distinct_materials
 __all__ = [
     "LINEAR", "textured_params", "constant_params", "material_reason", "view_tables",
     "QUADRATURE",
+    "KERNEL_BLOCK",
     "dot",
     "frame_rotation",
+    "frame_trig",
     "lookup_coefficients",
+    "lookup_weights",
+    "gather_sum",
+    "pair_tables",
     "project_brdf",
     "rotate_lighting",
     "sh_local",
@@ -48,6 +53,10 @@ __all__ = [
 #: (polar, azimuthal) quadrature nodes per BRDF term of the projection (K = their product per view).
 QUADRATURE = (32, 48)
 _ROWS_PER_CHUNK = 1 << 17
+#: Pixels per block of the per-pixel SH kernels (kautz_sh_brdf, prt_glossy, cpca_prt): 4,096 keeps a
+#: block's ``[b, 3, n^2]`` temporaries (1.2 MB at 5 bands, float32) in the cache, where blocks of 2^16
+#: pixels (20 MB each) ran 5-10x slower per element on this machine's eager torch (issue 14).
+KERNEL_BLOCK = 1 << 12
 
 
 
@@ -188,13 +197,12 @@ def rotate_lighting(R: torch.Tensor, light: torch.Tensor) -> torch.Tensor:
         light: ``[n^2, 3]`` world-frame SH coefficients of the incident radiance.
 
     Returns:
-        ``[N, n^2, 3]`` in R's dtype: ``blocks_l(R_p) @ L_l`` band by band (the block-diagonal
-        R_p of Eq. 47 built by :func:`shadelab.lighting.sh.sh_rotation_blocks`).
+        ``[N, n^2, 3]`` in R's dtype, flat index order: ``M(R_p) L`` per point, by the zxzxz factorisation
+        of :func:`shadelab.lighting.sh.rotate_shared` (the block-diagonal R_p of Eq. 47 is never built).
     """
     bands = sh_bands(light.shape[0])
-    light = light.to(R.dtype)
-    blocks = sh_rotation_blocks(R, bands)
-    return torch.cat([torch.matmul(blk, light[l * l:(l + 1) ** 2]) for l, blk in enumerate(blocks)], dim=1)
+    x = rotate_shared(euler_trig(R, bands), light.to(R.dtype), bands)                        # [n^2, 3, N] pairs
+    return x[torch.argsort(pair_order(bands))].permute(2, 0, 1)
 
 
 def lookup_coefficients(table: torch.Tensor, wo: torch.Tensor) -> torch.Tensor:
@@ -205,6 +213,44 @@ def lookup_coefficients(table: torch.Tensor, wo: torch.Tensor) -> torch.Tensor:
 def dot(light_local: torch.Tensor, coeffs: torch.Tensor) -> torch.Tensor:
     """Eq. 48: ``sum_i L^w_p,i c_i(v)`` per point and channel, ``[N, n^2, 3]`` twice -> ``[N, 3]``."""
     return (light_local * coeffs).sum(1)
+
+
+def frame_trig(frame: Frame, bands: int) -> tuple[torch.Tensor, ...]:
+    """The Euler-angle cos / sin tables (:func:`shadelab.lighting.sh.euler_trig`, each ``[N, n - 1]``) of
+    each point's :func:`frame_rotation`: what :func:`shadelab.lighting.sh.rotate_pairs` needs to take
+    world-frame coefficients into the (t, b, n) frame (Eq. 47) without building the rotation blocks."""
+    return euler_trig(frame_rotation(frame), bands)
+
+
+def pair_tables(tables: list[torch.Tensor], dtype: torch.dtype) -> torch.Tensor:
+    """View tables ``[R, R, n^2 * 3]`` (channel index ``3 i + c``) side by side, coefficients in the pair
+    layout of :func:`shadelab.lighting.sh.pair_order`: ``[R * R, T * n^2 * 3]`` in ``dtype``, texel-major,
+    then table, coefficient, channel (so a lookup's row reshapes to ``[T, n^2, 3]``)."""
+    res = tables[0].shape[0]
+    k = tables[0].shape[-1] // 3
+    perm = pair_order(sh_bands(k))
+    parts = [t.reshape(res * res, k, 3)[:, perm] for t in tables]                            # [R^2, K, 3]
+    return torch.stack(parts, dim=1).reshape(res * res, -1).to(dtype).contiguous()
+
+
+def gather_sum(cols: torch.Tensor, weights: torch.Tensor, table: torch.Tensor) -> torch.Tensor:
+    """``sum_j weights[r, j] table[cols[r, j]]`` per row r: ``[b, C]`` from ``cols``, ``weights`` ``[b, k]``
+    and ``table`` ``[T, C]`` (a bilinear lookup, a barycentric interpolation), in one fused pass
+    (``embedding_bag``'s weighted sum: no ``[b, k, C]`` gather is made)."""
+    return torch.nn.functional.embedding_bag(cols, table, mode="sum", per_sample_weights=weights.to(table.dtype))
+
+
+def lookup_weights(wo: torch.Tensor, res: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """The four texels and bilinear weights of :func:`techniques._factor.lookup` (clamp to edge, the
+    parabolic map of the local view) at local views ``wo`` ``[b, 3]``: flat texel indices ``[b, 4]``
+    (row-major in an ``[R, R]`` map) and weights ``[b, 4]`` in wo's dtype, summing to 1."""
+    st = PM.to_parabolic(wo)
+    x0, x1, wx = taps_1d(texel_coordinate(st[:, 0], res, -1.0, 1.0), res)
+    y0, y1, wy = taps_1d(texel_coordinate(st[:, 1], res, -1.0, 1.0), res)
+    cols = torch.stack([y0 * res + x0, y0 * res + x1, y1 * res + x0, y1 * res + x1], dim=-1)
+    ux, uy = 1.0 - wx, 1.0 - wy
+    w = torch.stack([ux * uy, wx * uy, ux * wy, wx * wy], dim=-1)
+    return cols, w
 
 
 def view_tables(scene, bands: int, resolution: int) -> dict:

@@ -18,13 +18,12 @@ tangent frame; Eq. 48: the integral is the dot product of the two vectors.
 * react (``react_reads``: lights): the environment's world-frame SH coefficients L_j
   (:func:`shadelab.lighting.sh.sh_project_envmap`, the exact integral of the map as the renderer
   reads it).
-* shade, per foreground pixel: the hemisphere rule's frame (t, b, n), the block-diagonal SH rotation
-  R_p of that frame by Ivanic-Ruedenberg's recurrence, batched over pixels
-  (:func:`shadelab.lighting.sh.sh_rotation_blocks`), ``L^w_p = R_p L`` (Eq. 47,
-  :func:`techniques._shbrdf.rotate_lighting`), the bilinear lookup of ``c(v)`` at the local view
-  (:func:`techniques._shbrdf.lookup_coefficients`) and the dot product (Eq. 48,
-  :func:`techniques._shbrdf.dot`); point and directional lights beside the environment are added
-  exactly (:func:`techniques.common.direct_delta`).
+* shade, per foreground pixel: the hemisphere rule's frame (t, b, n), ``L^w_p = R_p L`` (Eq. 47) by
+  [38]'s own zxzxz factorisation of the SH rotation of that frame, applied to the lighting vector
+  without building R_p (:func:`shadelab.lighting.sh.rotate_shared`, the Euler angles of the frame by
+  :func:`techniques._shbrdf.frame_trig`), the bilinear lookup of ``c(v)`` at the local view (one fused
+  gather, :func:`techniques._shbrdf.gather_sum`) and the dot product (Eq. 48); point and directional
+  lights beside the environment are added exactly (:func:`techniques.common.direct_delta`).
 
 Spatially varying materials. A textured parameter is supported where f* is affine in it, channel by
 channel (:data:`techniques._shbrdf.LINEAR`: k_d of every model with a diffuse term, k_s of the single-lobe models, r_d of
@@ -49,8 +48,8 @@ from dataclasses import dataclass
 
 import torch
 
-from shadelab.brdf.shading import front_facing
-from shadelab.lighting.sh import sh_project_envmap
+from shadelab.brdf.shading import front_facing, shading_frame
+from shadelab.lighting.sh import rotate_shared, sh_project_envmap, shared_basis
 from shadelab.schema import Integer
 
 from . import _shbrdf as SB
@@ -61,7 +60,6 @@ from .common import (
     environment_of,
     environment_reason,
     object_groups,
-    pixel_frame,
 )
 from .registry import SHADING_CHANNELS, Technique, param, register
 
@@ -111,31 +109,44 @@ class KautzShBrdf(Technique):
 
     def shade(self, gbuffer, scene, state) -> torch.Tensor:
         """``[B, H, W, 3]`` radiance in the G-buffer's dtype, 0 on the background (world-frame
-        lighting rotated per pixel into its (t, b, n) frame, ``[N, n^2, 3]``)."""
+        lighting rotated per pixel into its (t, b, n) frame, ``[n^2, 3, b]`` a block).
+
+        Issue 14: per block of pixels the frame's Euler angles (:func:`techniques._shbrdf.frame_trig`)
+        turn the one lighting vector by the zxzxz factorisation (its first two factors one small product,
+        :func:`shadelab.lighting.sh.rotate_shared`), the view table is read by one fused bilinear gather
+        (:func:`techniques._shbrdf.gather_sum`, tables in the pair layout) and the dot product runs
+        coefficient-major; the heavy per-coefficient work walks blocks of
+        :data:`techniques._shbrdf.KERNEL_BLOCK` pixels, which stay in the cache."""
         px = gbuffer.pixels()
         dtype = gbuffer.dtype
-        frame = pixel_frame(px)
-        wo = frame.to_local(px.view.to(dtype))
-        rot = SB.frame_rotation(frame).to(dtype)                                              # [N, 3, 3]
+        bands, res = int(state["bands"]), int(state["resolution"])
         light = state["light"].to(dtype)
-        n2 = light.shape[0]
-        # per pixel: the rotation blocks (sum of (2l+1)^2 floats), the rotated lighting and c(v), n^2 x 3 each
-        per_pixel = max(1, (sum((2 * l + 1) ** 2 for l in range(state["bands"])) * 2 + 6 * n2) // 192)
-        block = block_size(per_pixel=per_pixel)
+        k = light.shape[0]
+        basis = shared_basis(light, bands)                                                    # [K 3, 2n - 1]
+        ng, view = px.geometric_normal, px.view.to(dtype)
         out = torch.zeros(px.count, 3, dtype=dtype)
         index = state["material_index"]
         for sel, _model, P in object_groups(scene, px, dtype):
             idx = sel.nonzero().squeeze(1)
             i = index[int(px.instance[idx[0]])]
-            base = state[f"base_{i}"].to(dtype)
-            units = [(P[p].to(dtype), state[f"unit_{i}_{p}"].to(dtype)) for p in state[f"linear_{i}"]]
-            for s in chunked(idx.numel(), block):
-                ii = idx[s]
-                c = SB.lookup_coefficients(base, wo[ii])
-                for value, unit in units:
-                    c = c + value[s][:, None, :] * SB.lookup_coefficients(unit, wo[ii])
-                out[ii] = SB.dot(SB.rotate_lighting(rot[ii], light), c)                         # Eq. 47-48
-        out = torch.where(front_facing(px.geometric_normal, px.view)[:, None], out, torch.zeros((), dtype=dtype))
+            linear = list(state[f"linear_{i}"])
+            table = SB.pair_tables([state[f"base_{i}"]] + [state[f"unit_{i}_{p}"] for p in linear], dtype)
+            for so in chunked(idx.numel(), block_size()):
+                ii = idx[so]
+                frame = shading_frame(px.shading_normal[ii], ng[ii], px.tangent[ii], view[ii])
+                trig = SB.frame_trig(frame, bands)
+                cols, w = SB.lookup_weights(frame.to_local(view[ii]), res)
+                lin = [P[p][so].to(dtype) for p in linear]
+                for si in chunked(ii.numel(), SB.KERNEL_BLOCK):
+                    b = si.stop - si.start
+                    local = rotate_shared([t[:, si] for t in trig], light, bands, basis)      # [K, 3, b] Eq. 47
+                    c_all = SB.gather_sum(cols[si], w[si], table).view(b, 1 + len(linear), k, 3)
+                    c = c_all[:, 0]
+                    for j in range(len(linear)):
+                        c = c.addcmul(lin[j][si][:, None, :], c_all[:, 1 + j])
+                    c = c.reshape(b, k * 3).t().contiguous().view(k, 3, b)
+                    out[ii[si]] = (local * c).sum(0).t()                                         # Eq. 48
+        out = torch.where(front_facing(ng, px.view)[:, None], out, torch.zeros((), dtype=dtype))
         if delta_lights(scene):
             out = out + direct_delta(gbuffer, scene).to(dtype)
         return px.scatter(out)

@@ -82,7 +82,9 @@ from shadelab.brdf.shading import front_facing
 from shadelab.geometry.sampling import reflect
 from shadelab.lighting.sh import (
     band_of_index,
+    pair_order,
     sh_eval,
+    sh_eval_rows,
     sh_project_envmap,
     sh_rotation,
     sphere_quadrature,
@@ -289,23 +291,29 @@ def evaluate(B: torch.Tensor, view: torch.Tensor, reflected: torch.Tensor, block
     """``sum_ij B_ij y_i(v) Y_j(r)``: ``[N, 3]`` from the SHRM ``[P^2, J^2, 3]`` and world-frame ``view``
     and ``reflected`` ``[N, 3]`` (in their dtype).
 
-    Contracted as ``sum_i y_i(v) [Y(r) B]_ic``: one ``[n, J^2] @ [J^2, P^2 * 3]`` product per block of
-    ``n`` pixels (:func:`techniques._chunk.chunked`; ``block`` None: :func:`techniques._chunk.block_size`'s default), so the
-    ``[n, J^2]`` SH of r is the largest temporary and no ``[N, P^2, J^2]`` product is ever formed."""
+    Contracted as ``sum_i y_i(v) [B^T Y(r)]_ic``, coefficient-major: per block of ``n`` pixels the SH of r
+    ``[J^2, n]`` (:func:`shadelab.lighting.sh.sh_eval_rows` in the pair layout, B's columns permuted alike,
+    written row by row into one preallocated buffer), one ``[P^2 3, J^2] @ [J^2, n]`` product, and the view's ``[P^2, n]`` SH weighting its rows
+    (``block`` None: :data:`BLOCK`, small enough that the ``[J^2, n]`` buffer stays in the cache; no
+    ``[N, P^2, J^2]`` product is ever formed)."""
     P = round(math.sqrt(B.shape[0]))
     J = round(math.sqrt(B.shape[1]))
-    Bm = B.to(view.dtype).permute(1, 0, 2).reshape(J * J, P * P * 3)              # [J^2, P^2 * 3]
+    Bt = B.to(view.dtype)[:, pair_order(J)].permute(0, 2, 1).reshape(P * P * 3, J * J).contiguous()  # [P^2 3, J^2]
     out = torch.empty(view.shape[0], 3, dtype=view.dtype)
-    for s in chunked(view.shape[0], block_size(block, per_pixel=_per_pixel(J))):
-        t = (sh_eval(reflected[s], J) @ Bm).reshape(-1, P * P, 3)                 # [n, P^2, 3]
-        out[s] = torch.bmm(sh_eval(view[s], P).unsqueeze(1), t).squeeze(1)
+    size = block_size(block) if block is not None else BLOCK
+    buf = torch.empty(J * J, min(size, view.shape[0]), dtype=view.dtype)
+    for s in chunked(view.shape[0], size):
+        n = s.stop - s.start
+        yr = sh_eval_rows(reflected[s], J, out=buf if n == buf.shape[1] else None, pairs=True)  # [J^2, n]
+        t = (Bt @ yr).view(P * P, 3, n)                                               # [P^2, 3, n]
+        yv = sh_eval_rows(view[s], P)                                                  # [P^2, n]
+        out[s] = (t * yv[:, None, :]).sum(0).t()
     return out
 
 
-def _per_pixel(J: int) -> int:
-    """Rows of :data:`techniques._chunk.DEFAULT_BLOCK`'s ``[64, 3]`` unit a pixel's SH temporaries fill:
-    about 4 x J^2 floats (the ``[n, J^2]`` SH and :func:`shadelab.lighting.sh.sh_eval`'s own)."""
-    return max(1, (4 * J * J) // 192)
+#: Pixels per block of :func:`evaluate`: a ``[J^2, n]`` float32 buffer of 18 bands is 10 MB at 8,192 (the
+#: fastest of 4,096 / 8,192 / 16,384 at 512^2, side by side; 2^16-pixel blocks were 3-4x slower per pixel).
+BLOCK = 1 << 13
 
 
 # ----------------------------------------------------------------------------------- technique

@@ -38,7 +38,19 @@ function ``g(d) = f(R^-1 d)``. It is computed by an exact quadrature (Gauss-Lege
 a uniform rule in phi, exact for the degree-2(L-1) products it integrates), which makes it exact to
 rounding for any rotation, proper or not. ``sh_rotation_blocks(R, bands)`` gives the same blocks for
 many proper rotations at once by Ivanic and Ruedenberg's recurrence (band l from band l - 1 and R),
-the per-pixel rotation of ``kautz_sh_brdf`` (5-10x faster than the quadrature at 3-5 bands).
+5-10x faster than the quadrature at 3-5 bands.
+
+Per-pixel rotation of vectors (the kernels of ``kautz_sh_brdf``, ``prt_glossy``, ``cpca_prt``; issue 14):
+:func:`rotate_pairs` applies ``M(R)`` to one vector per rotation without building it, by the zxzxz
+factorisation of Kautz, Sloan and Snyder 2002 (the survey's [38], §4), ``M(R) = M(Ry(alpha)) M(Q)
+M(Ry(beta)) M(Q)^T M(Ry(gamma))``: Q a constant quarter turn (world +Y to +X), so each factor is either
+a turn about the pole (cos / sin(m angle) mixing the (m, -m) pairs) or one constant block per band;
+O(L^3) a vector against the O(L^4) of building the blocks. The Euler angles come from R's entries
+without a trigonometric call (:func:`euler_trig`, exact at pole-aligned frames). The vectors are stored
+coefficient-major, ``[L^2, C, N]``, in the *pair layout* of :func:`pair_order` (each band as m = 0,
+1..l, -1..-l), so that every step is a few long elementwise passes or a small matrix product.
+:func:`sh_eval_rows` is :func:`sh_eval` coefficient-major, ``[L^2, N]``, its recurrences run on rows
+(``shrm``'s 18-band evaluation).
 """
 
 from __future__ import annotations
@@ -53,7 +65,8 @@ from shadelab.lighting.latlong import rotation_y
 
 __all__ = ["sh_eval", "sh_reconstruct", "sh_project", "sh_project_envmap", "sphere_quadrature",
            "zonal_convolution_coeffs", "zonal_kernel_coeffs", "convolve_zonal", "sh_rotation",
-           "rotate", "irradiance_from_sh", "sh_index", "sh_bands", "band_of_index", "sh_rotation_blocks"]
+           "rotate", "irradiance_from_sh", "sh_index", "sh_bands", "band_of_index", "sh_rotation_blocks",
+           "sh_eval_rows", "pair_order", "euler_trig", "rotate_pairs", "rotate_shared", "shared_basis"]
 
 F64 = torch.float64
 
@@ -138,6 +151,88 @@ def sh_eval(dirs: torch.Tensor, bands: int) -> torch.Tensor:
         cos_m.append(xs * c - ys * s)
         sin_m.append(xs * s + ys * c)
     return _assemble(_pbar(zs, bands), cos_m, sin_m, bands)
+
+
+_ROWS: dict[tuple[int, torch.dtype], list[tuple[float, torch.Tensor, torch.Tensor, float]]] = {}
+
+
+def _row_constants(bands: int, dtype: torch.dtype) -> list[tuple[float, torch.Tensor, torch.Tensor, float]]:
+    """Per band l of :func:`sh_eval_rows`' recurrence (cached per dtype): ``Pbar_l^l`` (the constant
+    diagonal), the ``[l - 1, 1]`` factors ``a_l^m`` and ``a_l^m / a_(l-1)^m`` (m <= l - 2) and the factor of
+    ``Pbar_l^(l-1) = z sqrt(2l + 1) Pbar_(l-1)^(l-1)``."""
+    if (bands, dtype) not in _ROWS:
+        out = []
+        pmm = 1.0 / math.sqrt(4.0 * math.pi)
+        diag = []
+        for m in range(bands):
+            if m > 0:
+                pmm *= math.sqrt((2 * m - 1) / (2 * m))
+            diag.append(pmm * math.sqrt(2 * m + 1))
+        a = lambda l, m: math.sqrt((4 * l * l - 1) / (l * l - m * m))     # noqa: E731
+        for l in range(bands):
+            ms = range(max(l - 1, 0))
+            a1 = torch.tensor([a(l, m) for m in ms], dtype=F64)[:, None].to(dtype)
+            a2 = torch.tensor([a(l, m) / a(l - 1, m) for m in ms], dtype=F64)[:, None].to(dtype)
+            out.append((diag[l], a1, a2, math.sqrt(2 * l + 1) * diag[l - 1] if l > 0 else 0.0))
+        _ROWS[(bands, dtype)] = out
+    return _ROWS[(bands, dtype)]
+
+
+def sh_eval_rows(dirs: torch.Tensor, bands: int, out: torch.Tensor | None = None, pairs: bool = False) -> torch.Tensor:
+    """:func:`sh_eval` coefficient-major: ``[L**2, N]`` for world directions ``[N, 3]`` (normalised here).
+
+    The same recurrences (Holmes and Featherstone's ``Pbar_l^m`` raised in l, the complex power for
+    ``sin^m theta cos / sin(m phi)``), run for all m of a band at once on ``[m, N]`` rows and written
+    straight into the rows of ``out`` (preallocated ``[L**2, N]`` when given, in dirs' dtype): about ten
+    row operations a band, no stack of L^2 columns, so a high-band evaluation (``shrm``'s 18 bands of
+    the reflected direction, issue 14) costs a few passes over its output. Equal to ``sh_eval(dirs).T``
+    to rounding (the recurrence's products are grouped differently: a few ulps). ``pairs``: the rows in
+    the pair layout of :func:`pair_order` instead of the flat order (``sh_eval(dirs)[:, pair_order(L)].T``),
+    which writes every band as two contiguous runs with no reversal.
+    """
+    if bands < 1:
+        raise ValueError(f"bands must be >= 1, got {bands}")
+    if not torch.is_floating_point(dirs):
+        dirs = dirs.to(torch.get_default_dtype())
+    dtype, n = dirs.dtype, dirs.shape[0]
+    d = (dirs / torch.linalg.vector_norm(dirs, dim=-1, keepdim=True)).T                  # [3, N]
+    xs, ys, zs = d[2], d[0], d[1]                                   # SH frame: (world z, world x, world y)
+    y = torch.empty(bands * bands, n, dtype=dtype) if out is None else out
+    cos_m = torch.empty(bands, n, dtype=dtype)                     # sqrt(2) Re (x' + i y')^m, row 0: 1
+    sin_m = torch.empty(bands, n, dtype=dtype)                     # sqrt(2) Im (x' + i y')^m, row 0: 0
+    cos_m[0], sin_m[0] = 1.0, 0.0
+    if bands > 1:
+        cos_m[1], sin_m[1] = xs, ys
+        for m in range(2, bands):
+            c, s = cos_m[m - 1], sin_m[m - 1]
+            torch.mul(xs, c, out=cos_m[m]).addcmul_(ys, s, value=-1.0)
+            torch.mul(xs, s, out=sin_m[m]).addcmul_(ys, c)
+        cos_m[1:] *= math.sqrt(2.0)
+        sin_m[1:] *= math.sqrt(2.0)
+    consts = _row_constants(bands, dtype)
+    prev2 = prev1 = None
+    for l in range(bands):
+        diag, a1, a2, off = consts[l]
+        p = torch.empty(l + 1, n, dtype=dtype)                      # Pbar_l^m, m = 0 .. l
+        if l >= 2:
+            q = p[:l - 1]
+            torch.mul(prev1[:l - 1], zs, out=q).mul_(a1)
+            q.addcmul_(prev2[:l - 1], a2, value=-1.0)
+        if l >= 1:
+            torch.mul(zs, off, out=p[l - 1])
+        p[l] = diag
+        if pairs:                                                   # m = 0 .. l, then -1 .. -l
+            c = l * l
+            torch.mul(p, cos_m[:l + 1], out=y[c:c + l + 1])
+            if l >= 1:
+                torch.mul(p[1:], sin_m[1:l + 1], out=y[c + l + 1:c + 2 * l + 1])
+        else:
+            c = l * (l + 1)
+            torch.mul(p, cos_m[:l + 1], out=y[c:c + l + 1])          # m = 0 .. l
+            if l >= 1:
+                y[c - l:c] = (p[1:] * sin_m[1:l + 1]).flip(0)        # m = -l .. -1
+        prev2, prev1 = prev1, p
+    return y
 
 
 def _theta_factors(cos_theta: torch.Tensor, sin_theta: torch.Tensor, bands: int) -> torch.Tensor:
@@ -539,3 +634,197 @@ def sh_rotation_blocks(R: torch.Tensor, bands: int) -> list[torch.Tensor]:
             out = term if out is None else out + term
         blocks.append(out)
     return blocks[:bands]
+
+
+# ------------------------------------------- per-point rotation by Euler angles (zxzxz, no matrices)
+
+def pair_order(bands: int) -> torch.Tensor:
+    """``[bands**2]`` long: the flat indices ``l (l + 1) + m`` in the *pair layout* of the zxzxz rotation.
+
+    Band by band (band l keeps its place, indices ``l^2 .. (l+1)^2 - 1``), each band reordered as
+    ``m = 0, 1, .., l, -1, .., -l``, so that the (m, -m) pairs a turn about the pole mixes are two
+    contiguous runs of the same length: ``x[..., pair_order(L)]`` goes from the flat order to the pair
+    layout, ``y[..., inverse]`` back (``inverse = torch.argsort(pair_order(L))``)."""
+    out = []
+    for l in range(bands):
+        c = l * (l + 1)
+        out += [c] + [c + m for m in range(1, l + 1)] + [c - m for m in range(1, l + 1)]
+    return torch.tensor(out, dtype=torch.long)
+
+
+#: ``M(Q)`` per band (pair layout) for ``Q`` the quarter turn about world -Z (world +Y to world +X),
+#: cached per (bands, dtype): the constant of the zxzxz factorisation.
+_QUARTER: dict[tuple[int, torch.dtype], list[torch.Tensor]] = {}
+
+
+def _quarter_blocks(bands: int, dtype: torch.dtype) -> list[torch.Tensor]:
+    """The blocks of ``M(Q)`` in the pair layout, band by band (``[2l+1, 2l+1]`` each)."""
+    key = (bands, dtype)
+    if key not in _QUARTER:
+        Q = torch.tensor([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]], dtype=F64)   # y -> x, x -> -y
+        M = sh_rotation(Q, bands)
+        perm = pair_order(bands)
+        Mp = M[perm][:, perm]
+        _QUARTER[key] = [Mp[l * l:(l + 1) ** 2, l * l:(l + 1) ** 2].contiguous().to(dtype) for l in range(bands)]
+    return _QUARTER[key]
+
+
+def euler_trig(R: torch.Tensor, bands: int) -> tuple[torch.Tensor, ...]:
+    """The Euler angles of proper rotations about the SH pole, as the cos and sin of their multiples.
+
+    ``R = Ry(alpha) Rx(beta) Ry(gamma)`` (world axes, right-handed; in the SH frame (z, x, y) of the
+    module docstring the classic z-y-z angles), beta in [0, pi]. alpha is the azimuth of R's third
+    column in the SH frame (``sin beta e^(i alpha)``); gamma comes from the sum alpha + gamma, read from
+    ``(1 + cos beta) e^(i(alpha+gamma))`` where cos beta >= 0, or from the difference alpha - gamma, read
+    from ``(1 - cos beta) e^(i(alpha-gamma))`` where cos beta < 0. So near a pole-aligned frame (beta near
+    0 or pi, where the split of alpha and gamma is arbitrary and alpha's error grows like 1 / sin beta)
+    the combination the rotation depends on is exact, and the rotation built from the angles is
+    accurate to rounding everywhere (the ground plane's normal is the pole itself).
+
+    Args:
+        R: ``[N, 3, 3]`` world-frame proper rotations.
+        bands: L.
+
+    Returns:
+        ``(cos_a, sin_a, cos_b, sin_b, cos_c, sin_c)``, each ``[L - 1, N]`` in R's dtype (computed in
+        float64 from R's entries, so a float32 rotation carries no angle error): row m - 1 holds
+        cos / sin of m times alpha, beta, gamma, m = 1 .. L - 1 (coefficient-major, as
+        :func:`rotate_pairs` reads them).
+    """
+    # R' = P R P^T in the SH frame (x', y', z') = (world z, world x, world y): R'[i, j] = R[p(i), p(j)].
+    # No trigonometric call: every angle is kept as its unit complex number (cos, sin), in float64.
+    dtype = R.dtype
+    Rt = R.to(F64).permute(1, 2, 0).contiguous()                    # [3, 3, N]: entries as rows
+    r = lambda i, j: Rt[(2, 0, 1)[i], (2, 0, 1)[j]]                 # noqa: E731
+    ax, ay = r(0, 2), r(1, 2)                                       # sin beta e^(i alpha)
+    sb = torch.sqrt(ax * ax + ay * ay)
+    pole = sb <= 1e-300
+    inv = 1.0 / torch.where(pole, 1.0, sb)
+    ca, sa = torch.where(pole, 1.0, ax * inv), ay * inv             # alpha = 0 where the pole is the axis
+    cb = r(2, 2)
+    norm = 1.0 / torch.sqrt(cb * cb + sb * sb)
+    cb, sb = cb * norm, sb * norm
+    tx, ty = r(0, 0) + r(1, 1), r(1, 0) - r(0, 1)                   # (1 + cos beta) e^(i(alpha + gamma))
+    dx, dy = r(1, 1) - r(0, 0), -(r(0, 1) + r(1, 0))                # (1 - cos beta) e^(i(alpha - gamma))
+    upper = cb >= 0
+    ux, uy = torch.where(upper, tx, dx), torch.where(upper, ty, -dy)      # e^(i(a+g)) or e^(-i(a-g)), scaled
+    un = 1.0 / torch.sqrt(ux * ux + uy * uy)
+    ux, uy = ux * un, uy * un
+    # gamma = (alpha + gamma) - alpha, or alpha - (alpha - gamma): both are u e^(-i alpha) or u e^(+i alpha)
+    cg = torch.where(upper, ux * ca + uy * sa, ux * ca - uy * sa)
+    sg = torch.where(upper, uy * ca - ux * sa, uy * ca + ux * sa)
+    out = []
+    for c1, s1 in ((ca, sa), (cb, sb), (cg, sg)):
+        cos_m = torch.empty(max(bands - 1, 0), c1.shape[0], dtype=F64, device=R.device)
+        sin_m = torch.empty_like(cos_m)
+        c, s = c1, s1
+        for m in range(bands - 1):                                  # e^(i (m+1) a) = e^(i m a) e^(i a)
+            cos_m[m], sin_m[m] = c, s
+            c, s = c * c1 - s * s1, s * c1 + c * s1
+        out += [cos_m.to(dtype), sin_m.to(dtype)]
+    return tuple(out)
+
+
+def _turn(x: torch.Tensor, cos_m: torch.Tensor, sin_m: torch.Tensor, bands: int) -> torch.Tensor:
+    """x turned about the SH pole, in place (pair layout, coefficient-major ``[L^2, C, N]``; cos / sin
+    ``[L - 1, N]`` of m times the angle): ``y_m = cos(m a) x_m - sin(m a) x_-m``,
+    ``y_-m = sin(m a) x_m + cos(m a) x_-m``, ``y_0 = x_0`` (untouched)."""
+    for l in range(1, bands):
+        a, b = l * l + 1, l * l + 1 + l
+        p, n = x[a:b], x[b:b + l]
+        c, s = cos_m[:l, None, :], sin_m[:l, None, :]
+        ps = p * s
+        p.mul_(c).addcmul_(n, s, value=-1.0)
+        n.mul_(c).add_(ps)
+    return x
+
+
+def _quarter(x: torch.Tensor, blocks: list[torch.Tensor], transpose: bool, out: torch.Tensor) -> torch.Tensor:
+    """``out`` = M(Q)^T x (``transpose``) or M(Q) x, band by band (pair layout, ``[L^2, C, N]``): one
+    ``[2l+1, 2l+1] @ [2l+1, C N]`` product a band."""
+    for l, blk in enumerate(blocks):
+        s = slice(l * l, (l + 1) ** 2)
+        torch.mm(blk.T if transpose else blk, x[s].reshape(2 * l + 1, -1), out=out[s].view(2 * l + 1, -1))
+    return out
+
+
+def rotate_pairs(trig: tuple[torch.Tensor, ...], x: torch.Tensor, bands: int, first: int = 0) -> torch.Tensor:
+    """Coefficients of ``f(R^-1 d)`` for many rotations, by the zxzxz factorisation (Kautz, Sloan and
+    Snyder 2002, "Fast, arbitrary BRDF shading for low-frequency lighting using spherical harmonics", §4;
+    the survey's [38]): ``M(R) = M(Ry(alpha)) M(Q) M(Ry(beta)) M(Q)^T M(Ry(gamma))`` with Q the constant
+    quarter turn taking world +Y to +X (so ``Q Ry(beta) Q^T = Rx(beta)``). A turn about the pole mixes
+    each (m, -m) pair by cos / sin(m angle), O(L^2) a vector; ``M(Q)`` is one constant block per band,
+    O(L^3); no per-point matrix is built (against the O(L^4) blocks of :func:`sh_rotation_blocks`).
+
+    Args:
+        trig: :func:`euler_trig` of the rotations ``[N, 3, 3]`` (world frame).
+        x: ``[L^2, C, N]`` world-frame coefficients in the pair layout (:func:`pair_order`),
+            coefficient-major (every elementwise step runs along N), any C.
+        bands: L.
+        first: the factors already applied to x (0: none; 2: x is ``M(Q)^T M(Ry(gamma))`` of the
+            coefficients already, as :func:`rotate_shared` makes it, and is overwritten).
+
+    Returns:
+        ``[L^2, C, N]`` in the pair layout, x's dtype: ``M(R_p) x_p`` per point, equal to
+        ``sh_rotation(R_p, L) @ x_p`` to rounding.
+    """
+    ca, sa, cb, sb, cc, sc = trig
+    blocks = _quarter_blocks(bands, x.dtype)
+    y = torch.empty(x.shape, dtype=x.dtype, device=x.device)
+    if first == 0:
+        x = _turn(x.clone(memory_format=torch.contiguous_format), cc, sc, bands)
+        z = torch.empty_like(y)
+        _quarter(x, blocks, True, z)
+    else:
+        z = x.contiguous()
+    _quarter(_turn(z, cb, sb, bands), blocks, False, y)
+    return _turn(y, ca, sa, bands)
+
+
+def shared_basis(coeffs: torch.Tensor, bands: int) -> torch.Tensor:
+    """The constant vectors of :func:`rotate_shared`: ``M(Q)^T M(Ry(gamma)) c = sum_t B_t w_t(gamma)`` with
+    ``w = (1, cos(m gamma), sin(m gamma))``, m = 1 .. L - 1, as ``[L^2 C, 2L - 1]`` (rows: pair layout
+    coefficient, then channel) for world-frame ``coeffs`` ``[L^2, C]`` (flat order)."""
+    dtype = coeffs.dtype
+    k, C = coeffs.shape
+    c = coeffs[pair_order(bands)]                                   # [K, C] pair layout
+    basis = torch.zeros(2 * bands - 1, k, C, dtype=dtype)          # the turned vector per trig term
+    for l in range(bands):
+        a, b = l * l + 1, l * l + 1 + l
+        basis[0, a - 1] = c[a - 1]
+        for m in range(1, l + 1):
+            p, n = a + m - 1, b + m - 1
+            basis[m, p], basis[m, n] = c[p], c[n]                   # cos(m g): (x_m, x_-m)
+            basis[bands - 1 + m, p], basis[bands - 1 + m, n] = -c[n], c[p]   # sin(m g): (-x_-m, x_m)
+    A = torch.empty_like(basis)
+    for l, blk in enumerate(_quarter_blocks(bands, dtype)):        # M(Q)^T per term
+        s = slice(l * l, (l + 1) ** 2)
+        A[:, s] = torch.einsum("ji,tjc->tic", blk, basis[:, s])
+    return A.reshape(2 * bands - 1, k * C).T.contiguous()
+
+
+def rotate_shared(trig: tuple[torch.Tensor, ...], coeffs: torch.Tensor, bands: int,
+                  basis: torch.Tensor | None = None) -> torch.Tensor:
+    """:func:`rotate_pairs` of one coefficient vector shared by every rotation (the lighting of
+    ``kautz_sh_brdf``): ``M(Q)^T M(Ry(gamma)) c`` is a combination of 2L - 1 constant vectors weighted by
+    ``1, cos(m gamma), sin(m gamma)`` (:func:`shared_basis`), so the first two factors are one
+    ``[L^2 C, 2L - 1] @ [2L - 1, N]`` product.
+
+    Args:
+        trig: :func:`euler_trig` of the rotations ``[N, 3, 3]``.
+        coeffs: ``[L^2, C]`` world-frame coefficients, flat order (index ``l (l + 1) + m``).
+        bands: L.
+        basis: ``shared_basis(coeffs, bands)`` when the caller keeps it (one per lighting).
+
+    Returns:
+        ``[L^2, C, N]`` in the pair layout, coeffs' dtype: ``M(R_p) c`` per point.
+    """
+    cc, sc = trig[4], trig[5]
+    k, C = coeffs.shape
+    A = shared_basis(coeffs, bands) if basis is None else basis
+    n = cc.shape[1]
+    terms = torch.empty(2 * bands - 1, n, dtype=coeffs.dtype, device=cc.device)           # [2L - 1, N]
+    terms[0] = 1.0
+    terms[1:bands], terms[bands:] = cc, sc
+    x = (A @ terms).view(k, C, n)
+    return rotate_pairs(trig, x, bands, first=2)

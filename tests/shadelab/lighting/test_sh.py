@@ -276,3 +276,105 @@ def test_a_projected_lobe_peaks_where_it_points(direction):
     # the same through band 1 alone: its vector part is (c_1,-1, c_1,0, c_1,1) proportional to s
     v = c[1:4] / c[1:4].norm()
     torch.testing.assert_close(v, s, atol=1e-6, rtol=0)
+
+
+# ------------------------------------------------- the zxzxz rotation and the coefficient-major evaluation
+
+def _rot_y(a):
+    c, s = math.cos(a), math.sin(a)
+    return torch.tensor([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]], dtype=F64)
+
+
+def _rot_x(a):
+    c, s = math.cos(a), math.sin(a)
+    return torch.tensor([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]], dtype=F64)
+
+
+def _rotations_with_poles():
+    """40 random proper rotations, the identity, axis swaps and frames whose Euler angle beta is 0, pi or
+    within 1e-9 of them (the ground plane's frames: the normal is the SH pole)."""
+    near = [_rot_y(0.3) @ _rot_x(b) @ _rot_y(1.1) for b in (0.0, 1e-12, 1e-9, 1e-6, 1e-3, math.pi - 1e-9,
+                                                               math.pi, 0.5 * math.pi)]
+    swaps = [torch.tensor([[0.0, 1, 0], [0, 0, 1], [1, 0, 0]], dtype=F64),
+             torch.tensor([[-1.0, 0, 0], [0, -1, 0], [0, 0, 1]], dtype=F64),
+             torch.tensor([[1.0, 0, 0], [0, -1, 0], [0, 0, -1]], dtype=F64)]
+    return torch.stack([_random_rotation(500 + s) for s in range(40)] + [torch.eye(3, dtype=F64)] + swaps + near)
+
+
+def test_pair_order_is_a_permutation_within_each_band():
+    for bands in (1, 2, 5, 9):
+        perm = sh.pair_order(bands)
+        assert sorted(perm.tolist()) == list(range(bands * bands))
+        band = sh.band_of_index(bands)
+        torch.testing.assert_close(band[perm], band)                    # every band keeps its place
+        for l in range(1, bands):                                       # m = 0, 1 .. l, -1 .. -l
+            m = perm[l * l:(l + 1) ** 2] - l * (l + 1)
+            assert m.tolist() == [0] + list(range(1, l + 1)) + [-k for k in range(1, l + 1)]
+
+
+def test_euler_angles_rebuild_the_rotation_at_the_poles_too():
+    """R = Ry(alpha) Rx(beta) Ry(gamma) from euler_trig's (cos, sin) of the three angles, float64 to 1e-14
+    for every rotation, pole-aligned ones included (beta = 0, pi, 1e-12 from them), and the multiples
+    m = 2 .. 7 are cos / sin of m times the angle."""
+    rots = _rotations_with_poles()
+    ca, sa, cb, sb, cc, sc = sh.euler_trig(rots, 8)
+    assert ca.shape == (7, rots.shape[0])
+    a, b, g = torch.atan2(sa[0], ca[0]), torch.atan2(sb[0], cb[0]), torch.atan2(sc[0], cc[0])
+    rebuilt = torch.stack([_rot_y(float(a[k])) @ _rot_x(float(b[k])) @ _rot_y(float(g[k])) for k in range(len(a))])
+    torch.testing.assert_close(rebuilt, rots, atol=1e-14, rtol=0)
+    assert (sb[0] >= 0).all()                                           # beta in [0, pi]
+    m = torch.arange(1, 8, dtype=F64)[:, None]
+    torch.testing.assert_close(ca, torch.cos(m * a), atol=1e-13, rtol=0)
+    torch.testing.assert_close(sc, torch.sin(m * g), atol=1e-13, rtol=0)
+
+
+@pytest.mark.parametrize("bands", [1, 2, 3, 5, 8])
+def test_zxzxz_rotation_equals_sh_rotation(bands):
+    """rotate_pairs (any coefficient vectors) and rotate_shared (one vector for every rotation) against
+    sh_rotation's exact quadrature matrices: float64 to 1e-12 (measured 2e-14 at 8 bands), pole-aligned
+    frames included; float32 no worse than twice Ivanic-Ruedenberg's float32 blocks (both about 6e-7 on
+    unit-variance coefficients at 5 bands, angles computed in float64 either way)."""
+    rots = _rotations_with_poles()
+    n, k = rots.shape[0], bands * bands
+    full = sh.sh_rotation(rots, bands)                                  # [n, k, k]
+    perm, inv = sh.pair_order(bands), torch.argsort(sh.pair_order(bands))
+    g = torch.Generator().manual_seed(21)
+    x = torch.randn(n, k, 3, generator=g, dtype=F64)                    # one vector per rotation
+    light = torch.randn(k, 3, generator=g, dtype=F64)
+    expected = torch.einsum("nij,njc->nic", full, x)
+    expected_shared = torch.einsum("nij,jc->nic", full, light)
+
+    def pairs_in(t):                                                    # [n, k, 3] -> [k, 3, n] pair layout
+        return t[:, perm].permute(1, 2, 0).contiguous()
+
+    def pairs_out(t):                                                   # [k, 3, n] pair layout -> [n, k, 3]
+        return t[inv].permute(2, 0, 1)
+
+    got = pairs_out(sh.rotate_pairs(sh.euler_trig(rots, bands), pairs_in(x), bands))
+    torch.testing.assert_close(got, expected, atol=1e-12, rtol=0)
+    shared = pairs_out(sh.rotate_shared(sh.euler_trig(rots, bands), light, bands))
+    torch.testing.assert_close(shared, expected_shared, atol=1e-12, rtol=0)
+    # float32
+    got32 = pairs_out(sh.rotate_pairs(sh.euler_trig(rots.float(), bands), pairs_in(x.float()), bands))
+    blocks32 = sh.sh_rotation_blocks(rots.float(), bands)
+    old32 = torch.cat([blk @ x.float()[:, l * l:(l + 1) ** 2] for l, blk in enumerate(blocks32)], dim=1)
+    err, err_old = (got32.double() - expected).abs().max(), (old32.double() - expected).abs().max()
+    assert got32.dtype == torch.float32 and err <= 2 * err_old + 1e-7
+
+
+def test_sh_eval_rows_equals_sh_eval():
+    """The coefficient-major evaluation (row recurrences, shrm's 18 bands) against sh_eval: float64 to
+    1e-13 up to 24 bands (poles included), the pair layout the same values permuted, float32 within
+    the float32 sh_eval's own error of float64 (about 2e-5 at 18 bands), and a preallocated out filled."""
+    d = torch.cat([_random_dirs(400, seed=22), torch.tensor([[0.0, 1, 0], [0, -1, 0], [1, 0, 0]], dtype=F64)])
+    for bands in (1, 2, 3, 5, 18, 24):
+        ref = sh.sh_eval(d, bands)
+        torch.testing.assert_close(sh.sh_eval_rows(d, bands), ref.T, atol=1e-13, rtol=0)
+        torch.testing.assert_close(sh.sh_eval_rows(d, bands, pairs=True), ref[:, sh.pair_order(bands)].T,
+                                   atol=1e-13, rtol=0)
+    ref = sh.sh_eval(d, 18)
+    err32 = (sh.sh_eval_rows(d.float(), 18).double() - ref.T).abs().max()
+    err_old = (sh.sh_eval(d.float(), 18).double() - ref).abs().max()
+    assert err32 <= 2 * err_old
+    out = torch.full((81, d.shape[0]), float("nan"), dtype=F64)
+    assert sh.sh_eval_rows(d, 9, out=out) is out and torch.isfinite(out).all()
