@@ -69,8 +69,9 @@ def irradiance_map(env, parameterization: str, resolution: int) -> torch.Tensor:
 
 
 def lookup(parameterization: str, image: torch.Tensor, dirs: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
-    """Bilinear lookup of a world-frame map at world ``dirs [M, 3]`` -> ``[M, C]`` in ``dtype``."""
-    return PF.lookup(parameterization, image.to(dtype), dirs.to(dtype))
+    """Bilinear lookup of a world-frame map at world ``dirs [M, 3]`` -> ``[M, C]`` in ``dtype`` (computed in
+    it: float32 coordinates and filter for float32, :func:`techniques._envspec.lookup`)."""
+    return PF.lookup(parameterization, image.to(dtype), dirs.to(dtype), dtype)
 
 
 def lobe_reason(scene, model: str, technique: str) -> str | None:

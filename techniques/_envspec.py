@@ -88,9 +88,9 @@ import torch
 
 from shadelab.brdf.texture import sample_2d, texel_coordinate
 from shadelab.lighting.envmap import (
-    EnvMap, cube_coords, cube_lookup, cube_solid_angles, cube_texel_directions, latlong_lookup,
-    latlong_node_directions, latlong_solid_angles, paraboloid_coords, paraboloid_direction, paraboloid_lookup,
-    paraboloid_solid_angles, sphere_map_coords, sphere_map_direction, sphere_map_lookup, sphere_map_solid_angles,
+    EnvMap, cube_coords, cube_lookup, cube_solid_angles, cube_texel_directions, image_coords, latlong_lookup,
+    latlong_node_directions, latlong_solid_angles, lookup_dtype, paraboloid_direction, paraboloid_lookup,
+    paraboloid_solid_angles, sphere_map_direction, sphere_map_lookup, sphere_map_solid_angles,
 )
 from shadelab.schema import String
 
@@ -170,13 +170,16 @@ def solid_angles(param: str, resolution: int, dtype: torch.dtype = F64) -> torch
     return paraboloid_solid_angles(r, dtype)
 
 
-def lookup(param: str, image: torch.Tensor, dirs: torch.Tensor) -> torch.Tensor:
+def lookup(param: str, image: torch.Tensor, dirs: torch.Tensor, dtype: torch.dtype | None = None) -> torch.Tensor:
     """Bilinear lookup of a world-frame map.
 
     Args:
         param: one of :data:`PARAMETERIZATIONS`.
         image: the map, shaped as :func:`texel_directions` plus a channel axis ``C``.
         dirs: ``[..., 3]`` world directions (need not be unit).
+        dtype: None (coordinates and filter in float64) or float32 for a float32 map at float32
+            directions (the kernels' path, :func:`shadelab.lighting.parameterizations.lookup_dtype`;
+            lat-long is always Mitsuba's float64 rule).
 
     Returns:
         ``[..., C]`` in the image's dtype.
@@ -185,10 +188,10 @@ def lookup(param: str, image: torch.Tensor, dirs: torch.Tensor) -> torch.Tensor:
     if param == "latlong":
         return latlong_lookup(image, dirs)
     if param == "cube":
-        return cube_lookup(image, dirs)
+        return cube_lookup(image, dirs, dtype)
     if param == "sphere":
-        return sphere_map_lookup(image, dirs)
-    return paraboloid_lookup(image, dirs)
+        return sphere_map_lookup(image, dirs, dtype)
+    return paraboloid_lookup(image, dirs, dtype)
 
 
 def lookup_slices(param: str, image: torch.Tensor, dirs: torch.Tensor, x: torch.Tensor,
@@ -202,7 +205,9 @@ def lookup_slices(param: str, image: torch.Tensor, dirs: torch.Tensor, x: torch.
     same float64 bilinear filter per slice, cast to the image's dtype, then the same lerp in ``x``'s
     dtype) but gathers only the two slices each point reads (8 taps of C channels instead of 4 of
     K * C): the 3D texture lookup of Kautz et al.'s (t, v.t) maps (§7.3.6) and of the isotropic
-    reflectance maps (§7.3.4). The lat-long layout falls back to the full lookup."""
+    reflectance maps (§7.3.4). The lat-long layout falls back to the full lookup. The two slices are
+    read as one 2C-channel texel (a ``[..., K - 1, 2C]`` stack of neighbouring slices), with coordinates
+    and filter in float32 where ``x``, the map and ``dirs`` are float32 (else float64)."""
     param = _check_param(param)
     n = dirs.shape[0]
     k = image.shape[-1] // channels
@@ -213,23 +218,15 @@ def lookup_slices(param: str, image: torch.Tensor, dirs: torch.Tensor, x: torch.
         v = lookup(param, image, dirs).to(x.dtype).reshape(n, k, channels)
         ar = torch.arange(n)
         return v[ar, i0] * (1 - t) + v[ar, i1] * t
-    if param == "cube":
-        layer, st = cube_coords(dirs)
-        images = image
-    elif param == "sphere":
-        st = sphere_map_coords(dirs)
-        layer, images = torch.zeros(st.shape[:-1], dtype=torch.long), image[None]
-    else:
-        layer, st = paraboloid_coords(dirs)
-        images = image
+    layer, s, tt = image_coords(param, dirs.to(lookup_dtype(image, dirs, x.dtype)))
+    images = image[None] if param == "sphere" else image
     r = images.shape[1]
-    images = images.reshape(*images.shape[:3], k, channels)                   # [L, R, R, K, C]
-    st = st.to(F64)
-    cx, cy = texel_coordinate(st[..., 0], r), texel_coordinate(st[..., 1], r)
-
-    def read(i):
-        return sample_2d(images, cx, cy, layer=layer.long(), channel=i).to(image.dtype).to(x.dtype)
-    return read(i0) * (1 - t) + read(i1) * t
+    st = images.reshape(*images.shape[:3], k, channels)                        # [L, R, R, K, C]
+    lo, hi = (st[..., :-1, :], st[..., 1:, :]) if k > 1 else (st, st)
+    pairs = torch.cat([lo, hi], dim=-1)                                        # [L, R, R, max(K-1, 1), 2C]
+    cx, cy = texel_coordinate(s, r), texel_coordinate(tt, r)
+    v = sample_2d(pairs, cx, cy, layer=layer, channel=i0).to(image.dtype).to(x.dtype)   # slices i0, i0 + 1
+    return v[:, :channels] * (1 - t) + v[:, channels:] * t
 
 
 def _latlong_resample(env: EnvMap, width: int, height: int, sub: int) -> torch.Tensor:

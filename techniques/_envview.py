@@ -122,32 +122,43 @@ def blend_weights(v: torch.Tensor, faces: torch.Tensor, inverses: torch.Tensor, 
     (gnomonic barycentrics: continuous across edges, 1 at a vertex, linear along edges).
 
     Args:
-        v: ``[N, 3]`` unit view directions (world), any dtype.
+        v: ``[N, 3]`` unit view directions (world), float32 or float64 (other dtypes: float64).
         faces: ``[F, 3]``; inverses: ``[F, 3, 3]`` from :func:`triangle_inverses`.
         views: ``[K, 3]``; adjacency: ``[K, 6]`` (optional, for speed).
 
     Returns:
-        ``(index [N, 3] long into the views, weights [N, 3] float64, >= 0, summing to 1)``.
+        ``(index [N, 3] long into the views, weights [N, 3] in v's dtype, >= 0, summing to 1)``.
+
+    The candidate faces' barycentrics are one gather of the nearest view's six inverses (stored
+    component-major, ``[K, 3, 18]``) and three products, computed in ``v``'s dtype; a face holds ``v``
+    where its smallest coordinate is at least -1e-12 (float64) or -5e-7 (float32, a few roundings).
     """
-    v = v.to(F64)
+    dtype = v.dtype if v.dtype in (torch.float32, F64) else F64
+    v = v.to(dtype)
+    inverses = inverses.to(dtype)
     n = v.shape[0]
     best = torch.full((n,), -1, dtype=torch.long)
     if views is not None and adjacency is not None and n:
-        near = (v @ views.to(F64).T).argmax(-1)
-        cand = adjacency[near]                                        # [N, 6]
-        lam = torch.einsum("nfij,nj->nfi", inverses[cand], v)         # [N, 6, 3]
-        score = lam.min(-1).values
-        top = score.argmax(-1)
-        ok = score[torch.arange(n), top] >= -1e-12
-        best = torch.where(ok, cand[torch.arange(n), top], best)
+        near = (v @ views.to(dtype).T).argmax(-1)
+        k = adjacency.shape[0]
+        rows = inverses[adjacency].permute(0, 3, 1, 2).reshape(k, 3 * 18)        # [K, j, (face, i)]
+        g = rows.index_select(0, near).view(n, 3, 18)
+        lam = g[:, 0] * v[:, 0:1]
+        lam.add_(g[:, 1] * v[:, 1:2]).add_(g[:, 2] * v[:, 2:3])                  # [N, 6 * 3]
+        score = lam.view(n, 6, 3).min(-1).values
+        top = score.argmax(-1, keepdim=True)
+        ok = score.gather(1, top)[:, 0] >= (-1e-12 if dtype == F64 else -5e-7)
+        best = torch.where(ok, adjacency.index_select(0, near).gather(1, top)[:, 0], best)
     rest = (best < 0).nonzero().squeeze(1)
     for s in range(0, rest.numel(), chunk):
         sel = rest[s:s + chunk]
         lam = torch.einsum("fij,nj->nfi", inverses, v[sel])           # [n, F, 3]
         best[sel] = lam.min(-1).values.argmax(-1)                     # the face whose min coordinate is largest
-    w = torch.einsum("nij,nj->ni", inverses[best], v).clamp_min(0.0)
-    w = w / w.sum(-1, keepdim=True).clamp_min(1e-300)
-    return faces[best], w
+    g = inverses.reshape(-1, 9).index_select(0, best).view(n, 3, 3)
+    w = g[..., 0] * v[:, 0:1]
+    w = w.add_(g[..., 1] * v[:, 1:2]).add_(g[..., 2] * v[:, 2:3]).clamp_min_(0.0)
+    w = w / w.sum(-1, keepdim=True).clamp_min(1e-300 if dtype == F64 else torch.finfo(dtype).tiny)
+    return faces.index_select(0, best), w
 
 
 # ------------------------------------------------------------------------------ sphere maps
@@ -171,7 +182,7 @@ def sphere_map_bilinear(images: torch.Tensor, index: torch.Tensor, xy: torch.Ten
             local normal's x, y; x to the right, y up).
 
     Returns:
-        ``[N, C]`` in the images' dtype.
+        ``[N, C]`` in the images' dtype (computed in it).
     """
     r = images.shape[1]
     xy = xy.to(images.dtype)

@@ -171,7 +171,7 @@ class BanksEnv(Technique):
                 ii = idx[s]
                 ti = t[ii]
                 spec = PF.lookup_slices(param, st["M"], ti, x[ii])             # the (t, v.t) 3D map, 2 slices
-                D = PF.lookup(param, st["D"], ti).to(dtype)
+                D = PF.lookup(param, st["D"], ti, dtype).to(dtype)
                 out[ii] = ks * spec + kd * D
         out = torch.where(front_facing(px.geometric_normal, v)[:, None], out, torch.zeros_like(out))
         return px.scatter(out)

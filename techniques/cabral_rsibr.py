@@ -53,6 +53,7 @@ from .common import distinct_materials, environment_of, pixel_frame
 from .registry import param, register
 
 F64 = torch.float64
+CDT = F64      # the kernel's arithmetic
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,12 +65,12 @@ class Params:
     viewer: str = param("local", String(("local", "distant")), "per-pixel view, or the camera axis for all pixels")
 
 
-def pixel_views(gbuffer, px, viewer: str) -> torch.Tensor:
-    """``[N, 3]`` unit world view directions (surface to eye): per pixel (``local``) or the camera's
-    axis, -forward, for all of its pixels (``distant``)."""
+def pixel_views(gbuffer, px, viewer: str, dtype: torch.dtype = F64) -> torch.Tensor:
+    """``[N, 3]`` unit world view directions (surface to eye) in ``dtype``: per pixel (``local``) or the
+    camera's axis, -forward, for all of its pixels (``distant``)."""
     if viewer == "local":
-        return px.view.to(F64)
-    axes = torch.stack([-c.basis()[2] for c in gbuffer.scene.cameras])             # [B, 3]
+        return px.view.to(dtype)
+    axes = torch.stack([-c.basis()[2] for c in gbuffer.scene.cameras]).to(dtype)   # [B, 3]
     return axes[px.batch]
 
 
@@ -77,36 +78,42 @@ def lookup_4d(maps: torch.Tensor, state: dict, v: torch.Tensor, n: torch.Tensor,
     """Warp and blend the stored views for each pixel.
 
     Args:
-        maps: ``[K, M, M, 3]`` one object's maps (any float dtype); state: the precompute.
-        v, n: ``[N, 3]`` unit world view and normal, float64.
+        maps: ``[K, M, M, 3]`` one object's maps (cast to ``v``'s dtype); state: the precompute.
+        v, n: ``[N, 3]`` unit world view and normal, float32 or float64 (the dtype of the arithmetic).
         warp: ``reflection`` or ``rotation``.
 
     Returns:
-        ``[N, 3]`` float64 outgoing radiance.
+        ``[N, 3]`` outgoing radiance in ``v``'s dtype: ``sum_j w_j map_(k_j)(xy_j)`` over the three
+        blended views, their frames gathered at once (``[N, 3, 3, 3]``) and their three sphere-map
+        lookups made as one (:func:`techniques._envview.sphere_map_bilinear`).
     """
-    frames = state["frames"].to(F64)
-    views = state["views"].to(F64)
-    idx, w = ev.blend_weights(v, state["faces"], state["inverses"].to(F64), views, state.get("adjacency"))
+    dtype = v.dtype
+    frames = state["frames"].to(dtype)
+    kv = frames.shape[0]
+    idx, w = ev.blend_weights(v, state["faces"], state["inverses"], state["views"], state.get("adjacency"))
     ndv = (n * v).sum(-1, keepdim=True)
     r = 2 * ndv * n - v
-    out = torch.zeros(v.shape[0], 3, dtype=F64)
-    maps = maps.to(F64)
-    for j in range(3):
-        k = idx[:, j]
-        fk = frames[k]                                                            # [N, 3, 3]
-        if warp == "reflection":
-            xy = ev.reflection_xy(torch.einsum("nc,ncj->nj", r, fk))
-        else:
-            vk = views[k]
-            axis = torch.linalg.cross(v, vk)
-            s = axis.norm(dim=-1, keepdim=True)
-            c = (v * vk).sum(-1, keepdim=True)
-            a = torch.where(s > 1e-12, axis / s.clamp_min(1e-300), torch.zeros_like(axis))
-            # Rodrigues: R n, R the rotation about a taking v onto v_k
-            nk = n * c + torch.linalg.cross(a, n) * s + a * (a * n).sum(-1, keepdim=True) * (1 - c)
-            xy = torch.einsum("nc,ncj->nj", nk, fk)[:, :2]
-        out += w[:, j:j + 1] * ev.sphere_map_bilinear(maps, k, xy)
-    return out
+    m = v.shape[0]
+    k = idx.reshape(-1)                                                           # [3N], pixel-major
+    fk = frames.reshape(kv, 9).index_select(0, k).view(m, 3, 3, 3)                # [N, view j, c, col]
+    if warp == "reflection":
+        d = r                                                                     # local r: r^T F_k
+    else:
+        vk = state["views"].to(dtype).index_select(0, k).view(m, 3, 3)
+        vv, nn = v[:, None, :].expand(m, 3, 3), n[:, None, :].expand(m, 3, 3)
+        axis = torch.linalg.cross(vv, vk)
+        sn = axis.norm(dim=-1, keepdim=True)
+        c = (vv * vk).sum(-1, keepdim=True)
+        a = torch.where(sn > 1e-12, axis / sn.clamp_min(torch.finfo(dtype).tiny), torch.zeros_like(axis))
+        # Rodrigues: R n, R the rotation about a taking v onto v_k
+        d = nn * c + torch.linalg.cross(a, nn) * sn + a * (a * nn).sum(-1, keepdim=True) * (1 - c)   # [N, 3, 3]
+    dd = d[:, None, :] if d.dim() == 2 else d                                     # [N, 1 | 3, c]
+    loc = dd[..., 0:1] * fk[:, :, 0]
+    loc = loc.add_(dd[..., 1:2] * fk[:, :, 1]).add_(dd[..., 2:3] * fk[:, :, 2])   # [N, 3, 3] in each frame
+    xy = ev.reflection_xy(loc.reshape(-1, 3)) if warp == "reflection" else loc.reshape(-1, 3)[:, :2]
+    vals = ev.sphere_map_bilinear(maps.to(dtype), k, xy).view(m, 3, -1)
+    out = w[:, 0:1] * vals[:, 0]
+    return out.add_(w[:, 1:2] * vals[:, 1]).add_(w[:, 2:3] * vals[:, 2])
 
 
 @register("cabral_rsibr")
@@ -140,14 +147,15 @@ class CabralRSIBR(ev.ViewDependentEnvMap):
         px = gbuffer.pixels()
         dtype = gbuffer.dtype
         frame = pixel_frame(px)
-        n = frame.n.to(F64)
-        v = pixel_views(gbuffer, px, self.params.viewer)
+        n = frame.n.to(CDT)
+        v = pixel_views(gbuffer, px, self.params.viewer, CDT)
         facing = (px.geometric_normal.to(F64) * px.view.to(F64)).sum(-1) > 0
-        out = torch.zeros(px.count, 3, dtype=F64)
+        out = torch.zeros(px.count, 3, dtype=CDT)
         for k, sel in px.objects():
             idx = sel.nonzero().squeeze(1)
-            for s in chunked(idx.numel(), block_size()):         # float64 [n, 3, 3] frames per view
+            maps = state["maps"][k].to(CDT)
+            for s in chunked(idx.numel(), block_size()):         # [n, 3, 3, 3] frames per block
                 ii = idx[s]
-                out[ii] = lookup_4d(state["maps"][k], state, v[ii], n[ii], self.params.warp)
+                out[ii] = lookup_4d(maps, state, v[ii], n[ii], self.params.warp)
         out = torch.where(facing[:, None], out, 0.0)
         return px.scatter(out.to(dtype))

@@ -430,12 +430,12 @@ class KautzMcCoolIso(Technique):
             for s in chunked(rows_all.numel(), block_size()):            # [b, K * 3] lookups per block
                 rows = rows_all[s]
                 m, xs = rows.numel(), x[rows]
-                E = PF.lookup(param, st["E"], n[rows]).to(dtype)
+                E = PF.lookup(param, st["E"], n[rows], dtype).to(dtype)
                 D = EF.lerp_nodes(Dk.expand(m, -1, -1), xs)
                 if state["variant"] == "3d":                             # the two slices each pixel reads
                     spec = PF.lookup_slices(param, st["M"], r[rows], xs)
                 else:
-                    M = PF.lookup(param, st["M"], r[rows]).to(dtype)
+                    M = PF.lookup(param, st["M"], r[rows], dtype).to(dtype)
                     F = st["F"].to(dtype)                                       # [K, 3, S]
                     kk = F.shape[0]
                     Fv = EF.lerp_nodes(F.permute(2, 0, 1).reshape(1, -1, kk * 3).expand(m, -1, -1), xs)

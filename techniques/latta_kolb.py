@@ -60,6 +60,7 @@ from shadelab.lighting.envmap import cube_lookup
 from shadelab.schema import Boolean, Integer, Number, OneOf, String, Vector
 
 from . import _envview as ev
+from ._chunk import block_size, chunked
 from .common import distinct_materials, environment_of, pixel_frame
 from .registry import param, register
 
@@ -221,17 +222,31 @@ class LattaKolb(ev.ViewDependentEnvMap):
                 "fit_rel_rms": torch.tensor([f["fit_rel_rms"] for f in per], dtype=F64)}
 
     def shade(self, gbuffer, scene, state):
-        """``[B, H, W, 3]`` radiance in the G-buffer's dtype, 0 on the background."""
+        """``[B, H, W, 3]`` radiance in the G-buffer's dtype, 0 on the background: P(n) Q(r) S(v) T(n . v)
+        per foreground pixel (world ``[N, 3]``), computed in the G-buffer's dtype in blocks of pixels
+        (:mod:`techniques._chunk`); a factor that is all ones (S and T of the two-factor form, T without
+        ``elevation_factor``) is not read (its bilinear reading is exactly 1)."""
         px = gbuffer.pixels()
+        dtype = gbuffer.dtype
         frame = pixel_frame(px)
-        n = frame.n.to(F64)
-        v = px.view.to(F64)
+        n = frame.n.to(dtype)
+        v = px.view.to(dtype)
         r = reflect(v, n)
-        facing = (px.geometric_normal.to(F64) * v).sum(-1) > 0
-        out = torch.zeros(px.count, 3, dtype=F64)
+        facing = (px.geometric_normal.to(F64) * px.view.to(F64)).sum(-1) > 0
+        out = torch.zeros(px.count, 3, dtype=dtype)
         for k, sel in px.objects():
-            out[sel] = (cube_lookup(state["P"][k].to(F64), n[sel]) * cube_lookup(state["Q"][k].to(F64), r[sel])
-                        * cube_lookup(state["S"][k].to(F64), v[sel])
-                        * lookup_t(state["T"][k], (n[sel] * v[sel]).sum(-1)))
+            P, Q = state["P"][k].to(dtype), state["Q"][k].to(dtype)
+            S = None if bool((state["S"][k] == 1).all()) else state["S"][k].to(dtype)
+            T = None if bool((state["T"][k] == 1).all()) else state["T"][k].to(dtype)
+            idx = sel.nonzero().squeeze(1)
+            for s in chunked(idx.numel(), block_size()):
+                ii = idx[s]
+                ni, vi = n[ii], v[ii]
+                val = cube_lookup(P, ni, dtype) * cube_lookup(Q, r[ii], dtype)
+                if S is not None:
+                    val = val * cube_lookup(S, vi, dtype)
+                if T is not None:
+                    val = val * texture.sample_1d(T, (ni * vi).sum(-1).clamp(0.0, 1.0) * (T.shape[0] - 1))
+                out[ii] = val
         out = torch.where(facing[:, None], out, 0.0)
-        return px.scatter(out.to(gbuffer.dtype))
+        return px.scatter(out)

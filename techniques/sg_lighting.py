@@ -19,7 +19,11 @@ The technique's two steps, as ``sh_irradiance`` does (the registry's ``precomput
   lighting.sg.irradiance`) for ``lambert`` and the diffuse part of ``ggx``; for ``ggx`` plus the glossy
   term ``k_s F(n.v) G1(v)^2 / (4 n.v) sum_k <warped NDF SG, G_k>`` (:func:`shadelab.lighting.sg.
   ggx_specular`); plus the scene's point and directional lights evaluated exactly
-  (techniques.common.direct_delta, unshadowed). Pixels that see a triangle's back are 0.
+  (techniques.common.direct_delta, unshadowed). Pixels that see a triangle's back are 0. The kernel
+  runs in blocks of pixels (:mod:`techniques._chunk`) through :func:`irradiance_block` (the ``exact``
+  table read as one gather, the bits of :func:`shadelab.lighting.sg.irradiance`) and :func:`ggx_block`
+  (:func:`shadelab.lighting.sg.ggx_specular`'s inner products from ``r . mu_k`` as ``[b, K]`` terms instead
+  of ``[b, K, 3]`` products; float64 within 1e-12 of it, float32 within its rounding; issue 14).
 
 Storage a shader needs per environment: K x 3 amplitudes. The axes and the sharpness are fixed by
 ``lobes`` (constants of the shader, shared by every environment), so at equal storage K lobes stand
@@ -39,14 +43,18 @@ Figure 11: ``diffuse``, ``certain_isotropic`` (ggx), ``dynamic_lighting`` (a new
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
 
-from shadelab.brdf.base import scalar
+from shadelab.brdf.base import scalar, schlick
+from shadelab.brdf.microfacet import ggx_g1, ggx_g1_over_cos
 from shadelab.brdf.shading import front_facing
 from shadelab.lighting import sg as SG
 from shadelab.schema import Integer, Number, String
+
+from ._chunk import block_size, chunked
 
 from .common import (
     area_light_reason,
@@ -60,7 +68,7 @@ from .common import (
 )
 from .registry import SHADING_CHANNELS, Technique, param, register
 
-__all__ = ["SGLighting", "MODELS", "irradiance", "sharpness_of"]
+__all__ = ["SGLighting", "MODELS", "irradiance", "irradiance_block", "ggx_block", "sharpness_of"]
 
 F64 = torch.float64
 MODELS = ("lambert", "ggx")
@@ -85,6 +93,63 @@ def irradiance(state: dict, normals: torch.Tensor) -> torch.Tensor:
     """The technique's E at unit world ``normals`` ``[N, 3]`` -> ``[N, 3]`` (normals' dtype), unclamped."""
     return SG.irradiance(normals, state["axes"], state["sharpness"], state["amplitudes"], state["cosine"],
                          state.get("table"))
+
+
+def irradiance_block(state: dict, normals: torch.Tensor) -> torch.Tensor:
+    """:func:`irradiance` for one block of pixels (``[b, 3]`` world normals -> ``[b, 3]``, their dtype),
+    the ``exact`` table read as one gather of (entry, next entry) pairs instead of two advanced-indexing
+    reads: the same arithmetic as :func:`shadelab.lighting.sg.irradiance` (the same bits); ``hill`` and
+    ``sg`` are that function itself."""
+    table = state.get("table")
+    if state["cosine"] != "exact" or table is None:
+        return irradiance(state, normals)
+    dt = normals.dtype
+    t = normals @ state["axes"].to(dt).T                                      # [b, K]
+    size = table.shape[0]
+    tab = table.to(dt)
+    pairs = torch.stack([tab[:-1], tab[1:]], dim=1)                          # [size - 1, 2]
+    u = t.clamp_(-1.0, 1.0).add_(1.0).mul_(0.5 * (size - 1))
+    i0 = u.floor().clamp_(0, size - 2)
+    f = u.sub_(i0)
+    g = pairs.index_select(0, i0.long().reshape(-1)).view(*f.shape, 2)
+    e1 = g[..., 0] * (1.0 - f) + g[..., 1] * f                               # SG._read_table's lerp
+    return e1 @ state["amplitudes"].to(dt)
+
+
+def ggx_block(normals: torch.Tensor, views: torch.Tensor, alpha: torch.Tensor, ks: torch.Tensor,
+              f0: torch.Tensor, axes: torch.Tensor, sharpness: float, amplitudes: torch.Tensor) -> torch.Tensor:
+    """:func:`shadelab.lighting.sg.ggx_specular` (the same arguments: ``[b, 3]`` world normals and views,
+    ``alpha`` ``[b]``, ``ks``, ``f0`` ``[b, 3]``, the layout ``axes`` ``[K, 3]``, ``sharpness``, ``amplitudes``
+    ``[K, 3]``; ``[b, 3]`` in the normals' dtype) without its ``[b, K, 3]`` temporaries: for unit mu_k the
+    inner product's terms are functions of ``c = r . mu_k`` and ``|r|^2``, ``d^2 = lw^2 |r|^2 + ll^2 + 2 lw ll c``
+    and ``|r - mu_k|^2 = |r|^2 + 1 - 2c`` (Wang et al. 2009, Eq. 6-7 as :func:`shadelab.lighting.sg.
+    sg_inner_product` writes them), with c, d^2 and |r - mu_k|^2 formed in float64 from one ``[b, 3] @ [3, K]``
+    product (so that the difference keeps its digits at the lobe's peak, and |r|^2 the rounding of the
+    normalised r) and the rest in the normals' dtype, ``[b, K]``."""
+    dt = normals.dtype
+    nv = (normals * views).sum(-1).clamp(1e-6, 1.0)                           # [b]
+    r = 2.0 * nv[:, None] * normals - views
+    r = r / torch.linalg.vector_norm(r, dim=-1, keepdim=True)
+    lam_h, amp = SG.ggx_ndf_sg(alpha.to(dt))
+    lam_w = lam_h / (4.0 * nv)                                               # [b]
+    ll = float(sharpness)
+    r64, mu = r.to(F64), axes.to(F64)
+    c = r64 @ mu.T                                                           # [b, K] float64
+    rr = (r64 * r64).sum(-1, keepdim=True)                                   # |r|^2: 1 up to r's rounding
+    lw = lam_w.to(F64)[:, None]
+    d = (c * (2.0 * ll) * lw).add_(lw * lw * rr + ll * ll).clamp_min_(0.0).sqrt_().to(dt)
+    diff2 = (rr + 1.0 - 2.0 * c).clamp_min_(0.0).to(dt)
+    lw = lam_w[:, None]
+    expo = diff2.mul_(-(lw * ll)).div_(d + lw + ll)                          # d - lw - ll, no cancellation
+    small = d < 1e-8
+    val = torch.where(small, torch.full_like(d, 2.0), torch.expm1(-2.0 * d).neg_().div_(torch.where(small, 1.0, d)))
+    inner = expo.exp_().mul_(val).mul_((2.0 * math.pi) * amp[:, None])         # [b, K] <warped lobe, G_k>
+    light = inner @ amplitudes.to(dt)                                        # [b, 3]
+    s = torch.sqrt((1.0 - nv * nv).clamp_min(0.0))
+    local_v = torch.stack([s, torch.zeros_like(s), nv], dim=-1)              # v (and r) in the local frame
+    g = ggx_g1(local_v, alpha.to(dt)) * ggx_g1_over_cos(local_v, alpha.to(dt))   # G1(r) G1(v) / (n.v)
+    F = schlick(f0.to(dt), nv)
+    return ks.to(dt) * F * (0.25 * g)[:, None] * light
 
 
 @register("sg_lighting")
@@ -132,18 +197,22 @@ class SGLighting(Technique):
         dtype = gbuffer.dtype
         frame = pixel_frame(px)
         n, v = frame.n.to(dtype), px.view.to(dtype)
-        E = irradiance(state, n)
         out = torch.zeros(px.count, 3, dtype=dtype)
         for sel, model, params in object_groups(scene, px, dtype):
-            k = int(sel.sum())
+            idx = sel.nonzero().squeeze(1)
+            k = idx.numel()
             kd = params["kd"].to(dtype).expand(k, 3)
-            value = kd * E[sel] / torch.pi
             if model.key == "ggx":
-                value = value + SG.ggx_specular(n[sel], v[sel], scalar(params, "alpha").to(dtype).expand(k),
-                                                params["ks"].to(dtype).expand(k, 3),
-                                                params["f0"].to(dtype).expand(k, 3), state["axes"],
-                                                state["sharpness"], state["amplitudes"])
-            out[sel] = value
+                alpha = scalar(params, "alpha").to(dtype).expand(k)
+                ks, f0 = params["ks"].to(dtype).expand(k, 3), params["f0"].to(dtype).expand(k, 3)
+            for s in chunked(k, block_size()):                   # [b, K] lobe terms a block
+                ii = idx[s]
+                ni = n[ii]
+                value = kd[s] * irradiance_block(state, ni) / torch.pi
+                if model.key == "ggx":
+                    value = value + ggx_block(ni, v[ii], alpha[s], ks[s], f0[s], state["axes"], state["sharpness"],
+                                              state["amplitudes"])
+                out[ii] = value
         ok = front_facing(px.geometric_normal, px.view)
         out = torch.where(ok[:, None], out, torch.zeros((), dtype=dtype))
         if delta_lights(scene):

@@ -32,6 +32,12 @@ lookup tables, horizon maps, parabolic and environment maps):
   against fp16 overflow, or [offset, offset + scale] = the range of the values for 8 bit).
   The samplers take the stored texels with their ``scale`` and ``offset`` and filter the values
   they stand for.
+
+The samplers read texels as rows of the flattened image with one ``index_select`` for all taps (an image
+with at most a quarter as many texel rows as points is first laid out as texel quads, each texel with
+its right, lower and lower-right neighbours, so that a point's four taps are one row; issue 14) and
+filter in place; the arithmetic is the one above, so the values are the same bits whichever gather
+reads them (tests/shadelab/brdf/test_texture_sampler.py checks them against the per-tap sampler).
 """
 
 from __future__ import annotations
@@ -79,21 +85,29 @@ def _check(wrap: str, filter: str) -> None:
 def taps_1d(x: torch.Tensor, count: int, wrap: str = "clamp", filter: str = "linear"):
     """The texels and weight of a lookup at continuous texel indices ``x`` ``[...]`` on an axis of
     ``count`` texels: ``(i0, i1, w)``, the value being ``v[i0] + w (v[i1] - v[i0])`` (nearest: i0 = i1,
-    w = 0)."""
+    w = 0). Linear filtering always has ``i1 = i0 + 1`` (mod ``count`` with ``repeat``; ``i1 = i0`` on an
+    axis of one texel), which :func:`sample_2d`'s gathers rely on."""
     _check(wrap, filter)
+    i0, w = _taps(x, count, wrap, filter)
     if filter == "nearest":
-        i = torch.floor(torch.nan_to_num(x, nan=0.0) + 0.5)
-        i = i.long() % count if wrap == "repeat" else i.clamp(0, count - 1).long()
-        return i, i, torch.zeros_like(x)
+        return i0, i0, w
+    if wrap == "repeat":
+        return i0, (i0 + 1) % count, w
+    return i0, (i0 + 1).clamp_(max=count - 1) if count < 2 else i0 + 1, w
+
+
+def _taps(x: torch.Tensor, count: int, wrap: str, filter: str) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(i0 [...] long, w [...])`` of :func:`taps_1d`: the first texel and the second's weight."""
+    if filter == "nearest":
+        i = torch.floor(torch.nan_to_num(x, nan=0.0).add_(0.5))
+        i = i.long() % count if wrap == "repeat" else i.clamp_(0, count - 1).long()
+        return i, torch.zeros_like(x)
     if wrap == "repeat":
         f = torch.floor(x)
-        w = x - f
-        i = f.long()
-        return i % count, (i + 1) % count, w
-    s = torch.nan_to_num(x, nan=0.0).clamp(0.0, float(count - 1))
-    i0 = torch.floor(s).clamp(max=max(count - 2, 0)).long()
-    w = s - i0.to(s.dtype)
-    return i0, (i0 + 1).clamp(max=count - 1), w
+        return f.long() % count, x - f
+    s = torch.nan_to_num(x, nan=0.0).clamp_(0.0, float(count - 1))
+    i0 = torch.floor(s).clamp_(max=max(count - 2, 0))                # integral values: s - i0 is exact
+    return i0.long(), s.sub_(i0)
 
 
 def bilinear_taps(x: torch.Tensor, y: torch.Tensor, width: int, height: int, wrap: str = "clamp"):
@@ -152,13 +166,22 @@ def sample_1d(table: torch.Tensor, x: torch.Tensor, wrap: str = "clamp", filter:
               scale=1.0, offset=0.0, dtype: torch.dtype | None = None) -> torch.Tensor:
     """Lookup of a 1D texture ``table`` ``[R, ...]`` (stored texels, read with ``scale``, ``offset``) at
     continuous texel indices ``x`` ``[N]`` -> ``[N, ...]``, filtered in ``dtype`` (default: ``x``'s)."""
+    _check(wrap, filter)
     dtype = dtype or x.dtype
-    i0, i1, w = taps_1d(x, table.shape[0], wrap, filter)
-    a = dequantize(table[i0], dtype, scale, offset)
+    count = table.shape[0]
+    i0, w = _taps(x, count, wrap, filter)
+    shape, tail = i0.shape, tuple(table.shape[1:])
+    i0 = i0.reshape(-1)
     if filter == "nearest":
-        return a
-    b = dequantize(table[i1], dtype, scale, offset)
-    return a + _weight(w.to(dtype), a) * (b - a)
+        return dequantize(table.index_select(0, i0), dtype, scale, offset).reshape(shape + tail)
+    if wrap == "repeat":
+        i1 = torch.where(i0 == count - 1, i0 + (1 - count), i0 + 1)
+    else:
+        i1 = i0 + 1 if count > 1 else i0
+    m = i0.numel()
+    v = dequantize(table.index_select(0, torch.cat([i0, i1])), dtype, scale, offset)
+    a, b = v[:m], v[m:]
+    return b.sub_(a).mul_(_weight(w.to(dtype).reshape(-1), a)).add_(a).reshape(shape + tail)   # a + w (b - a)
 
 
 def sample_2d(image: torch.Tensor, x: torch.Tensor, y: torch.Tensor, wrap: str = "clamp", filter: str = "linear",
@@ -176,26 +199,72 @@ def sample_2d(image: torch.Tensor, x: torch.Tensor, y: torch.Tensor, wrap: str =
 
     Returns:
         ``[N, ...]`` in ``dtype`` (``[N]`` with ``channel`` on a ``[H, W, C]`` image).
+
+    ``x``, ``y``, ``layer`` and ``channel`` may have any shapes that broadcast together (``[...]``; the
+    result is ``[..., tail]``). The texels are read as rows of the flattened image, one gather for all
+    four taps (:func:`_quads`: a small image's texel quads, one row per point), and filtered as
+    ``a + w (b - a)`` along the columns, then along the rows: the module docstring's GL_LINEAR, the
+    same bits whichever gather reads them.
     """
+    _check(wrap, filter)
     dtype = dtype or x.dtype
-    axis = 0 if layer is None else 1
-    x0, x1, wx = taps_1d(x, image.shape[axis + 1], wrap, filter)
-    y0, y1, wy = taps_1d(y, image.shape[axis], wrap, filter)
-
-    def texel(yy, xx):
-        index = (yy, xx) if layer is None else (layer, yy, xx)
-        if channel is not None:
-            index = index + (channel,)
-        return dequantize(image[index], dtype, scale, offset)
-
+    img = image if layer is not None else image.unsqueeze(0)                   # [L, H, W, ...]
+    h, w = img.shape[1], img.shape[2]
+    tail = tuple(img.shape[3:])
+    k = 1
+    if channel is not None:
+        k, tail = tail[0], tail[1:]
+    img = img.reshape((img.shape[0], h, w, k) + tail)                          # [L, H, W, K, *tail]
+    x0, wx = _taps(x, w, wrap, filter)
+    y0, wy = _taps(y, h, wrap, filter)
+    base = y0 * w if layer is None else (layer.long() * h + y0) * w
+    base = base + x0
+    if channel is not None:
+        base = base * k + channel.long()
+    shape = base.shape
+    base = base.reshape(-1)
+    m = base.numel()
+    t = 1
+    for n in tail:
+        t *= n
+    rows = img.reshape(-1, t)                                                  # [L H W K, prod(tail)]
     if filter == "nearest":
-        return texel(y0, x0)
-    a, b = texel(y0, x0), texel(y0, x1)
-    c, d = texel(y1, x0), texel(y1, x1)
-    wx, wy = _weight(wx.to(dtype), a), _weight(wy.to(dtype), a)
-    top = a + wx * (b - a)
-    bottom = c + wx * (d - c)
-    return top + wy * (bottom - top)
+        return dequantize(rows.index_select(0, base), dtype, scale, offset).reshape(shape + tail)
+    if 4 * rows.shape[0] <= m:                                                 # small image: a quad row a point
+        v = dequantize(_quads(img, wrap).reshape(-1, 4 * t), dtype, scale, offset).index_select(0, base)
+    else:
+        if wrap == "repeat":
+            dx = torch.where(x0.expand(shape).reshape(-1) == w - 1, 1 - w, 1) * k
+            dy = torch.where(y0.expand(shape).reshape(-1) == h - 1, 1 - h, 1) * (w * k)
+            idx = torch.stack([base, base + dx, base + dy, base + dx + dy], dim=1)
+        else:                                                                  # clamp: i1 = i0 + 1 (or i0)
+            dx, dy = (k if w > 1 else 0), (w * k if h > 1 else 0)
+            idx = torch.stack([base, base + dx, base + dy, base + (dx + dy)], dim=1)
+        v = dequantize(rows.index_select(0, idx.reshape(-1)), dtype, scale, offset)
+    v = v.view(m, 2, 2, t)                                                     # [m, (y0, y1), (x0, x1), t]
+    wx = wx.to(dtype).expand(shape).reshape(m, 1, 1)
+    wy = wy.to(dtype).expand(shape).reshape(m, 1)
+    left = v[:, :, 0]
+    rows2 = torch.sub(v[:, :, 1], left).mul_(wx).add_(left)                   # (top, bottom) = a + wx (b - a), ...
+    top = rows2[:, 0]
+    return torch.sub(rows2[:, 1], top).mul_(wy).add_(top).reshape(shape + tail)
+
+
+def _quads(img: torch.Tensor, wrap: str) -> torch.Tensor:
+    """``[L H W K, 4, *tail]`` from ``img`` ``[L, H, W, K, *tail]``: for every texel and slice k the
+    texel, its right, lower and lower-right neighbours (the taps :func:`taps_1d` pairs with it: clamped
+    at the last column and row, or wrapped with ``repeat``), in :func:`bilinear_taps`' order."""
+    if wrap == "repeat":
+        right = torch.roll(img, -1, dims=2)
+    else:
+        right = torch.cat([img[:, :, 1:], img[:, :, -1:]], dim=2) if img.shape[2] > 1 else img
+    pair = torch.stack([img, right], dim=4)                                    # [L, H, W, K, 2, *tail]
+    if wrap == "repeat":
+        down = torch.roll(pair, -1, dims=1)
+    else:
+        down = torch.cat([pair[:, 1:], pair[:, -1:]], dim=1) if img.shape[1] > 1 else pair
+    quad = torch.cat([pair, down], dim=4)                                      # [L, H, W, K, 4, *tail]
+    return quad.reshape((-1,) + tuple(quad.shape[4:]))
 
 
 class Texture:

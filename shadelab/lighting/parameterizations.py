@@ -35,6 +35,12 @@ the top, as every image in shadelab).
   along +y, texels outside the disc holding the lower-hemisphere continuation of the inverse instead of
   the rim, so that a tabulated BRDF extends smoothly past the horizon) use it too.
 
+Lookups (``cube_lookup``, ``sphere_map_lookup``, ``paraboloid_lookup``) compute their coordinates and filter
+in float64 (their results' bits), or in float32 where the caller passes ``dtype=torch.float32`` and neither
+map nor directions are float64 (:func:`lookup_dtype`; the shading kernels' case, equal up to float32
+rounding); :func:`image_coords` gives a layout's (image, s, t) in the directions' own dtype for kernels
+that read several maps at once.
+
 Disc texels' solid angles are exact: by Green's theorem on the radial density, the solid angle of
 ``[0, a] x [0, b]`` inside the disc is ``e(a, y_r) + e(b, x_t) + Phi(1) (atan2(b, x_t) - atan2(y_r, a))``
 with ``y_r = min(b, sqrt(1 - a^2))``, ``x_t = min(a, sqrt(1 - b^2))`` (a, b clipped to 1), the edge
@@ -54,7 +60,7 @@ from shadelab.lighting.latlong import F64, _f64, _normalize
 __all__ = ["CUBE_FACES", "cube_direction", "cube_coords", "cube_texel_directions", "cube_solid_angles",
            "cube_lookup", "sphere_map_direction", "sphere_map_coords", "sphere_map_solid_angles",
            "sphere_map_lookup", "paraboloid_project", "paraboloid_unproject", "paraboloid_direction",
-           "paraboloid_coords", "paraboloid_solid_angles", "paraboloid_lookup"]
+           "paraboloid_coords", "paraboloid_solid_angles", "paraboloid_lookup", "image_coords", "lookup_dtype"]
 
 #: Cube face order (OpenGL's GL_TEXTURE_CUBE_MAP_POSITIVE_X + f).
 CUBE_FACES = ("+x", "-x", "+y", "-y", "+z", "-z")
@@ -72,14 +78,23 @@ def _texel_grid(resolution: int, sub: int) -> tuple[torch.Tensor, torch.Tensor]:
     return torch.stack([s, t], dim=-1).reshape(resolution, resolution, sub * sub, 2), k
 
 
-def _bilinear_images(images: torch.Tensor, index: torch.Tensor, st: torch.Tensor) -> torch.Tensor:
+def _bilinear_images(images: torch.Tensor, index: torch.Tensor, s: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
     """Bilinear lookup (:func:`shadelab.brdf.texture.sample_2d`), clamped to the edge texels, in
-    ``images[index]`` (``[F, R, R, C]``) at image positions ``st`` ``[..., 2]``; computed in float64,
-    returned ``[..., C]`` in the images' dtype."""
+    ``images[index]`` (``[F, R, R, C]``) at image positions ``(s, t)`` ``[...]``, filtered in the
+    positions' dtype (:func:`lookup_dtype`), returned ``[..., C]`` in the images' dtype."""
     r = images.shape[1]
-    st = _f64(st)
-    x, y = texel_coordinate(st[..., 0], r), texel_coordinate(st[..., 1], r)
-    return sample_2d(images, x, y, layer=index.long()).to(images.dtype)
+    x, y = texel_coordinate(s, r), texel_coordinate(t, r)
+    return sample_2d(images, x, y, layer=index).to(images.dtype)
+
+
+def lookup_dtype(images: torch.Tensor, dirs: torch.Tensor, dtype: torch.dtype | None = None) -> torch.dtype:
+    """The dtype a lookup computes its coordinates and filter in: float64 (the default, whatever the
+    map's and the directions' dtypes: the lookups' bits), or ``dtype`` where a caller asks for float32
+    and neither the map nor the directions are float64 (the shading kernels' case: the same values up
+    to float32 rounding of the coordinates)."""
+    if dtype is None or dtype == F64 or images.dtype == F64 or dirs.dtype == F64:
+        return F64
+    return dtype
 
 
 # ------------------------------------------------------------------------------------- cube
@@ -110,21 +125,26 @@ def cube_coords(dirs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Face and GL (s, t) of world directions ``[..., 3]``: ``(face [...] long, st [..., 2] float64)``.
 
     The major axis is the largest |component| (ties go to x, then y, then z)."""
-    d = _f64(dirs)
+    face, s, t = _cube_face_st(_f64(dirs))
+    return face, torch.stack([s, t], dim=-1)
+
+
+def _cube_face_st(d: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """:func:`cube_coords` in ``d``'s dtype, the coordinates apart: ``(face [...] long, s [...], t [...])``.
+    The face's (sc, tc, ma) are selected by ``torch.where`` (the same values as the table of the OpenGL
+    spec, so float64 input gives :func:`cube_coords`' bits)."""
     x, y, z = d[..., 0], d[..., 1], d[..., 2]
     ax, ay, az = x.abs(), y.abs(), z.abs()
     is_x = (ax >= ay) & (ax >= az)
     is_y = ~is_x & (ay >= az)
-    face = torch.where(is_x, torch.where(x >= 0, 0, 1),
-                       torch.where(is_y, torch.where(y >= 0, 2, 3), torch.where(z >= 0, 4, 5)))
-    sc = torch.stack([-z, z, x, x, x, -x], -1)
-    tc = torch.stack([-y, -y, z, -z, -y, -y], -1)
-    ma = torch.stack([ax, ax, ay, ay, az, az], -1)
-    idx = face.unsqueeze(-1)
-    sc, tc, ma = (torch.gather(a, -1, idx)[..., 0] for a in (sc, tc, ma))
-    ma = ma.clamp(min=1e-300)
-    st = torch.stack([(sc / ma + 1) / 2, (tc / ma + 1) / 2], dim=-1)
-    return face.long(), st
+    px, py, pz = x >= 0, y >= 0, z >= 0
+    face = torch.where(is_x, (~px).long(), torch.where(is_y, 2 + (~py).long(), 4 + (~pz).long()))
+    nx, nz = -x, -z
+    sc = torch.where(is_x, torch.where(px, nz, z), torch.where(is_y | pz, x, nx))
+    tc = torch.where(is_y, torch.where(py, z, nz), -y)
+    ma = torch.where(is_x, ax, torch.where(is_y, ay, az))
+    ma = ma.clamp_(min=1e-300 if d.dtype == F64 else torch.finfo(d.dtype).tiny)
+    return face, (sc / ma + 1) / 2, (tc / ma + 1) / 2
 
 
 def cube_texel_directions(resolution: int) -> torch.Tensor:
@@ -144,18 +164,20 @@ def cube_solid_angles(resolution: int, dtype: torch.dtype = F64) -> torch.Tensor
     return face.expand(6, resolution, resolution).to(dtype).contiguous()
 
 
-def cube_lookup(faces: torch.Tensor, dirs: torch.Tensor) -> torch.Tensor:
+def cube_lookup(faces: torch.Tensor, dirs: torch.Tensor, dtype: torch.dtype | None = None) -> torch.Tensor:
     """Bilinear cube-map lookup (within a face, clamped to its edge texels).
 
     Args:
         faces: ``[6, R, R, C]`` in :data:`CUBE_FACES` order (as :meth:`EnvMap.to_cube` returns).
         dirs: ``[..., 3]`` world directions.
+        dtype: None (float64 arithmetic) or float32 (:func:`lookup_dtype`).
 
     Returns:
         ``[..., C]`` in the dtype of ``faces``.
     """
-    face, st = cube_coords(dirs)
-    return _bilinear_images(faces, face, st)
+    dirs = torch.as_tensor(dirs)
+    face, s, t = _cube_face_st(dirs.to(lookup_dtype(faces, dirs, dtype)))
+    return _bilinear_images(faces, face, s, t)
 
 
 # ------------------------------------------------------------------------------ disc helpers
@@ -210,13 +232,18 @@ def sphere_map_direction(st: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
 
 def sphere_map_coords(dirs: torch.Tensor) -> torch.Tensor:
     """``[..., 3]`` world directions -> ``[..., 2]`` float64 sphere-map image positions (s, t)."""
-    d = _normalize(_f64(dirs))
+    return torch.stack(_sphere_map_st(_f64(dirs)), dim=-1)
+
+
+def _sphere_map_st(d: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`sphere_map_coords` in ``d``'s dtype, ``(s [...], t [...])``."""
+    d = _normalize(d)
     m = 2 * torch.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2 + (d[..., 2] + 1) ** 2)
     back = m < 1e-12
     m = torch.where(back, torch.ones_like(m), m)
     x = torch.where(back, torch.ones_like(m), 2 * d[..., 0] / m)
     y = torch.where(back, torch.zeros_like(m), 2 * d[..., 1] / m)
-    return torch.stack([(x + 1) / 2, (1 - y) / 2], dim=-1)
+    return (x + 1) / 2, (1 - y) / 2
 
 
 def sphere_map_solid_angles(resolution: int, dtype: torch.dtype = F64) -> torch.Tensor:
@@ -224,11 +251,12 @@ def sphere_map_solid_angles(resolution: int, dtype: torch.dtype = F64) -> torch.
     return _disc_solid_angles(resolution, "sphere").to(dtype)
 
 
-def sphere_map_lookup(image: torch.Tensor, dirs: torch.Tensor) -> torch.Tensor:
+def sphere_map_lookup(image: torch.Tensor, dirs: torch.Tensor, dtype: torch.dtype | None = None) -> torch.Tensor:
     """Bilinear (edge-clamped) sphere-map lookup: ``image [R, R, C]``, world ``dirs [..., 3]`` ->
-    ``[..., C]``."""
-    st = sphere_map_coords(dirs)
-    return _bilinear_images(image[None], torch.zeros(st.shape[:-1], dtype=torch.long), st)
+    ``[..., C]`` (``dtype``: :func:`lookup_dtype`)."""
+    dirs = torch.as_tensor(dirs)
+    s, t = _sphere_map_st(dirs.to(lookup_dtype(image, dirs, dtype)))
+    return _bilinear_images(image[None], torch.zeros((), dtype=torch.long).expand(s.shape), s, t)
 
 
 def paraboloid_direction(side: torch.Tensor | int, st: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -275,10 +303,16 @@ def paraboloid_unproject(x: torch.Tensor, y: torch.Tensor, sign: float | torch.T
 
 def paraboloid_coords(dirs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """``[..., 3]`` world directions -> ``(side [...] long, st [..., 2] float64)``."""
-    d = _normalize(_f64(dirs))
+    side, s, t = _paraboloid_side_st(_f64(dirs))
+    return side, torch.stack([s, t], dim=-1)
+
+
+def _paraboloid_side_st(d: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """:func:`paraboloid_coords` in ``d``'s dtype, ``(side [...] long, s [...], t [...])``."""
+    d = _normalize(d)
     side = (d[..., 2] < 0).long()
     xy = paraboloid_project(d)
-    return side, torch.stack([(xy[..., 0] + 1) / 2, (1 - xy[..., 1]) / 2], dim=-1)
+    return side, (xy[..., 0] + 1) / 2, (1 - xy[..., 1]) / 2
 
 
 def paraboloid_solid_angles(resolution: int, dtype: torch.dtype = F64) -> torch.Tensor:
@@ -287,11 +321,12 @@ def paraboloid_solid_angles(resolution: int, dtype: torch.dtype = F64) -> torch.
     return _disc_solid_angles(resolution, "paraboloid").expand(2, resolution, resolution).to(dtype).contiguous()
 
 
-def paraboloid_lookup(images: torch.Tensor, dirs: torch.Tensor) -> torch.Tensor:
+def paraboloid_lookup(images: torch.Tensor, dirs: torch.Tensor, dtype: torch.dtype | None = None) -> torch.Tensor:
     """Bilinear (edge-clamped) dual-paraboloid lookup: ``images [2, R, R, C]``, world
-    ``dirs [..., 3]`` -> ``[..., C]``."""
-    side, st = paraboloid_coords(dirs)
-    return _bilinear_images(images, side, st)
+    ``dirs [..., 3]`` -> ``[..., C]`` (``dtype``: :func:`lookup_dtype`)."""
+    dirs = torch.as_tensor(dirs)
+    side, s, t = _paraboloid_side_st(dirs.to(lookup_dtype(images, dirs, dtype)))
+    return _bilinear_images(images, side, s, t)
 
 
 
@@ -303,3 +338,18 @@ def _radial_clip(st: torch.Tensor) -> torch.Tensor:
     x, y = x * f, y * f
     return torch.stack([(x + 1) / 2, (1 - y) / 2], dim=-1)
 
+
+def image_coords(kind: str, dirs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The image, column and row positions of world directions ``[..., 3]`` in a ``cube``, ``sphere``
+    (map) or ``paraboloid`` layout, in ``dirs``' dtype (no float64 copy): ``(layer [...] long, s [...],
+    t [...])`` with ``(s, t)`` as :func:`cube_coords`, :func:`sphere_map_coords` and
+    :func:`paraboloid_coords` give them (their bits for float64 ``dirs``); ``layer`` is the cube face,
+    the paraboloid side, or 0 for the sphere map (one image: index ``image[None]``)."""
+    if kind == "cube":
+        return _cube_face_st(dirs)
+    if kind == "sphere":
+        s, t = _sphere_map_st(dirs)
+        return torch.zeros((), dtype=torch.long).expand(s.shape), s, t
+    if kind == "paraboloid":
+        return _paraboloid_side_st(dirs)
+    raise ValueError(f"image_coords: expected cube, sphere or paraboloid, got {kind!r}")

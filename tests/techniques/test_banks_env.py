@@ -159,9 +159,10 @@ def test_anisotropy_follows_the_g_buffer_tangent():
 @pytest.mark.parametrize("param", ["latlong", "cube", "sphere", "paraboloid"])
 def test_two_slice_lookup_equals_the_full_lookup_and_lerp(param):
     """:func:`techniques._envspec.lookup_slices` (8 taps of the two slices a point reads) against the
-    full bilinear lookup of all K slices followed by :func:`techniques._envfit.lerp_nodes`: the same
-    float64 filter and float32 lerp, so equal to rounding, at slice coordinates from 0 to K - 1
-    inclusive (both ends) and at random world directions."""
+    full bilinear lookup of all K slices followed by :func:`techniques._envfit.lerp_nodes`, at slice
+    coordinates from 0 to K - 1 inclusive (both ends) and at random world directions: on float32 inputs
+    the two-slice read filters in float32 and the full lookup in float64, so they agree to float32
+    rounding of values in [0, 1] (a few ulps of 1, 1e-6)."""
     from techniques import _envspec as PF
 
     g = torch.Generator().manual_seed(5)
@@ -174,4 +175,4 @@ def test_two_slice_lookup_equals_the_full_lookup_and_lerp(param):
     want = EF.lerp_nodes(PF.lookup(param, image, dirs).reshape(300, K, 3), x)
     got = PF.lookup_slices(param, image, dirs, x)
     assert got.dtype == torch.float32 and got.shape == (300, 3)
-    assert torch.allclose(got, want, rtol=1e-6, atol=1e-7), float((got - want).abs().max())
+    assert torch.allclose(got, want, rtol=0, atol=1e-6), float((got - want).abs().max())

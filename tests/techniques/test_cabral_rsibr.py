@@ -195,3 +195,54 @@ def test_shadowed_scene_shows_what_it_misses(root):
 
 
 # ------------------------------------------------------------------------------ blocks (issue 14)
+
+
+def _lookup_4d_per_view(maps, state, v, n, warp):
+    """The per-view loop lookup_4d replaced (float64 einsums, one sphere-map read per blended view)."""
+    frames, views = state["frames"].to(F64), state["views"].to(F64)
+    idx, w = ev.blend_weights(v, state["faces"], state["inverses"].to(F64), views, state.get("adjacency"))
+    r = 2 * (n * v).sum(-1, keepdim=True) * n - v
+    out = torch.zeros(v.shape[0], 3, dtype=F64)
+    for j in range(3):
+        k = idx[:, j]
+        fk = frames[k]
+        if warp == "reflection":
+            xy = ev.reflection_xy(torch.einsum("nc,ncj->nj", r, fk))
+        else:
+            vk = views[k]
+            axis = torch.linalg.cross(v, vk)
+            s = axis.norm(dim=-1, keepdim=True)
+            c = (v * vk).sum(-1, keepdim=True)
+            a = torch.where(s > 1e-12, axis / s.clamp_min(1e-300), torch.zeros_like(axis))
+            nk = n * c + torch.linalg.cross(a, n) * s + a * (a * n).sum(-1, keepdim=True) * (1 - c)
+            xy = torch.einsum("nc,ncj->nj", nk, fk)[:, :2]
+        out += w[:, j:j + 1] * ev.sphere_map_bilinear(maps.to(F64), k, xy)
+    return out
+
+
+@pytest.mark.parametrize("warp", ["reflection", "rotation"])
+def test_the_batched_lookup_is_the_per_view_loop(warp):
+    """lookup_4d (the three views' frames and sphere-map reads at once, in the pixels' dtype) against the
+    per-view float64 loop: float64 to 1e-12 of the maps' largest value; float32 within float32 rounding of
+    the loop at the same (float32) directions, and the float32 blend weights those of float64."""
+    from techniques import cabral_rsibr as C
+    views, faces = ev.geodesic_sphere(42)
+    state = {"views": views, "faces": faces, "frames": ev.view_frames(views),
+             "inverses": ev.triangle_inverses(views, faces), "adjacency": ev.vertex_faces(faces, 42)}
+    gen = torch.Generator().manual_seed(11)
+    maps = torch.rand(42, 8, 8, 3, generator=gen, dtype=F64) * 5
+    v = torch.nn.functional.normalize(torch.randn(3000, 3, generator=gen, dtype=F64), dim=-1)
+    n = torch.nn.functional.normalize(v + 0.8 * torch.randn(3000, 3, generator=gen, dtype=F64), dim=-1)
+    want = _lookup_4d_per_view(maps, state, v, n, warp)
+    assert float((C.lookup_4d(maps, state, v, n, warp) - want).abs().max()) <= 1e-12 * 5
+    v32, n32 = v.float(), n.float()
+    got32 = C.lookup_4d(maps, state, v32, n32, warp)
+    assert got32.dtype == torch.float32
+    ref = _lookup_4d_per_view(maps, state, v32.double(), n32.double(), warp)
+    err = (got32.double() - ref).abs()
+    assert float(err.mean()) <= 1e-6 * 5 and float(err.max()) <= 1e-4 * 5
+    i32, w32 = ev.blend_weights(v32, faces, state["inverses"], views, state["adjacency"])
+    i64, w64 = ev.blend_weights(v32.double(), faces, state["inverses"], views, state["adjacency"])
+    same = (i32 == i64).all(-1)
+    assert w32.dtype == torch.float32 and float(same.float().mean()) > 0.99
+    assert float((w32.double() - w64).abs()[same].max()) <= 1e-5

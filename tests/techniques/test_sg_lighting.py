@@ -204,3 +204,47 @@ def test_float32_and_float64_agree(ggx_studio):
         a, b = tech.shade(g32, scene, state), tech.shade(g64, scene, state)
         assert a.dtype == torch.float32 and b.dtype == F64
         torch.testing.assert_close(a.double(), b, rtol=1e-5, atol=1e-6 * float(b.abs().max()))
+
+
+def _ggx_inputs(n, dtype, seed=4):
+    gen = torch.Generator().manual_seed(seed)
+    normals = torch.nn.functional.normalize(torch.randn(n, 3, generator=gen, dtype=F64), dim=-1)
+    views = torch.nn.functional.normalize(torch.randn(n, 3, generator=gen, dtype=F64), dim=-1)
+    views = torch.where(((normals * views).sum(-1) < 0)[:, None], -views, views)     # the front hemisphere
+    alpha = torch.rand(n, generator=gen, dtype=F64) * 0.9 + 0.02
+    ks, f0 = torch.rand(n, 3, generator=gen, dtype=F64), torch.rand(n, 3, generator=gen, dtype=F64)
+    return [a.to(dtype) for a in (normals, views, alpha, ks, f0)]
+
+
+@pytest.mark.parametrize("lobes,sharpness", [(12, 6.0), (48, 24.0), (6, 200.0)])
+def test_the_fused_ggx_lobe_is_the_warped_inner_product(lobes, sharpness):
+    """ggx_block (the shading kernel's [b, K] form of the inner products) against
+    shadelab.lighting.sg.ggx_specular ([b, K, 3] products of SGs): float64 to 1e-12; in float32 both are
+    compared with float64 evaluated at the same (float32) inputs, whose n.v near 0 and sharp lobes make
+    the last digits arbitrary: the fused form's RMS error is within 2x of the reference function's own
+    float32 one and its largest error within 10x (a wrong term would be orders of magnitude off)."""
+    axes = SG.fibonacci_axes(lobes)
+    amps = torch.rand(lobes, 3, generator=torch.Generator().manual_seed(lobes), dtype=F64) * 4 - 1
+    args64 = _ggx_inputs(3000, F64)
+    want = SG.ggx_specular(*args64, axes, sharpness, amps)
+    got = T.ggx_block(*args64, axes, sharpness, amps)
+    scale = float(want.abs().max())
+    assert float((got - want).abs().max()) <= 1e-12 * scale
+    args32 = _ggx_inputs(3000, torch.float32)
+    got32 = T.ggx_block(*args32, axes, sharpness, amps)
+    ref32 = SG.ggx_specular(*args32, axes, sharpness, amps)
+    exact = SG.ggx_specular(*[a.double() for a in args32], axes, sharpness, amps)
+    assert got32.dtype == torch.float32
+    e_fused, e_ref = (got32.double() - exact).abs(), (ref32.double() - exact).abs()
+    assert float(e_fused.pow(2).mean().sqrt()) <= 2.0 * float(e_ref.pow(2).mean().sqrt()) + 1e-9 * scale
+    assert float(e_fused.max()) <= 10.0 * float(e_ref.max()) + 1e-9 * scale
+    assert float(e_fused.max()) <= 1e-5 * scale
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, F64])
+def test_the_blocked_irradiance_reads_the_table_as_sg_irradiance(dtype):
+    tech = technique("sg_lighting")
+    state = tech.precompute(None)                                    # the layout reads nothing
+    state["amplitudes"] = torch.rand(state["lobes"], 3, generator=torch.Generator().manual_seed(2), dtype=F64)
+    n = _ggx_inputs(2000, dtype)[0]
+    assert torch.equal(T.irradiance_block(state, n), T.irradiance(state, n))
