@@ -237,7 +237,7 @@ SCENE_SCHEMA = Record({
 # ------------------------------------------------------------------------------------- hashing
 
 def _plain(x: Any) -> Any:
-    if isinstance(x, Mapping):
+    if isinstance(x, dict) or isinstance(x, Mapping):       # dict first: typing's isinstance is slow
         return {str(k): _plain(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
         return [_plain(v) for v in x]
@@ -482,6 +482,13 @@ def read_yaml(path: str | Path) -> Any:
         text = p.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
         raise ConfigError("", f"not a YAML text file (byte {exc.start} is not UTF-8)", str(path)) from None
+    return copy.deepcopy(_parse_yaml(text, str(path)))
+
+
+@functools.lru_cache(maxsize=32)
+def _parse_yaml(text: str, path: str) -> Any:
+    """The document of ``text``, memoised per process by its text (an experiment's scene points each read
+    their scene's file: 79 parses of 4 files in envmap_static.yaml); callers get a copy."""
     try:
         return yaml.load(text, Loader=_Yaml12Loader)
     except yaml.YAMLError as exc:

@@ -297,13 +297,22 @@ def load_experiment(source: str | Path | dict, out_dir: str | Path | None = None
     # The grid is the product of every axis, but a scene point depends only on the global axes and its
     # own scene's: each (scene, its values) is built once, the first time it appears, and a sweep over
     # several scenes never copies the whole experiment per grid point (13^3 x 2^3 points once did).
+    # A point's key is its values' canonical JSON, path by path: each value is one object of the sweep's
+    # lists, so its JSON is computed once (by identity) rather than once per grid point.
+    value_json: dict[int, str] = {}
+
+    def as_json(v: Any) -> str:
+        if id(v) not in value_json:
+            value_json[id(v)] = canonical_json(v)
+        return value_json[id(v)]
+
     for assignment in _axes(doc, ctx):
         global_assign = [(p, v) for p, v in assignment if not p.startswith("scenes.")]
         global_params = dict(global_assign)
         for name in scenes:
             mine = [(p, v) for p, v in assignment if p.startswith(f"scenes.{name}.")]
             params = dict(global_params, **dict(mine))
-            key = (name, canonical_json(params))
+            key = (name, tuple(sorted((p, as_json(v)) for p, v in params.items())))
             if key in seen:
                 continue
             seen.add(key)

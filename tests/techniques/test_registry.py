@@ -52,7 +52,9 @@ class T(Technique):
 
 
 def test_every_technique_says_what_it_does():
-    assert all(info["description"] for info in R.list_techniques().values())
+    """The repository's techniques (plugins other tests register in this process need not)."""
+    R._load_all()
+    assert all(cls.description for cls in R.REGISTRY.values() if cls.__module__.startswith("techniques."))
 
 
 def test_a_key_that_is_not_its_file_name_is_refused(tmp_path, clean_registry):

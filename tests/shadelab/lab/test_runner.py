@@ -123,7 +123,8 @@ def test_three_scenes_by_two_techniques_give_the_expected_rows(tmp_path):
     assert set(phases) == set(PHASES) and min(phases.values()) >= 0
     assert phases["reference"] > 0 and phases["shade"] > 0 and phases["metrics"] > 0
     assert 0.5 * res.seconds < sum(phases.values()) <= res.seconds + 0.01
-    assert res.phases == phases and phase_lines(phases, res.seconds)[1].startswith("  load")
+    assert res.phases == phases
+    assert any(line.split()[0] == "reference" for line in phase_lines(phases, res.seconds)[1:])
 
 
 def test_phases_count_an_inner_phase_once():
