@@ -48,8 +48,7 @@ from dataclasses import dataclass
 
 import torch
 
-from shadelab.brdf.base import scalar, schlick
-from shadelab.brdf.microfacet import ggx_g1, ggx_g1_over_cos
+from shadelab.brdf.base import scalar
 from shadelab.brdf.shading import front_facing
 from shadelab.lighting import sg as SG
 from shadelab.schema import Integer, Number, String
@@ -144,12 +143,7 @@ def ggx_block(normals: torch.Tensor, views: torch.Tensor, alpha: torch.Tensor, k
     small = d < 1e-8
     val = torch.where(small, torch.full_like(d, 2.0), torch.expm1(-2.0 * d).neg_().div_(torch.where(small, 1.0, d)))
     inner = expo.exp_().mul_(val).mul_((2.0 * math.pi) * amp[:, None])         # [b, K] <warped lobe, G_k>
-    light = inner @ amplitudes.to(dt)                                        # [b, 3]
-    s = torch.sqrt((1.0 - nv * nv).clamp_min(0.0))
-    local_v = torch.stack([s, torch.zeros_like(s), nv], dim=-1)              # v (and r) in the local frame
-    g = ggx_g1(local_v, alpha.to(dt)) * ggx_g1_over_cos(local_v, alpha.to(dt))   # G1(r) G1(v) / (n.v)
-    F = schlick(f0.to(dt), nv)
-    return ks.to(dt) * F * (0.25 * g)[:, None] * light
+    return SG.ggx_warped_weight(nv, alpha.to(dt), ks, f0, inner @ amplitudes.to(dt))
 
 
 @register("sg_lighting")

@@ -86,7 +86,7 @@ __all__ = [
     "FITS", "IRRADIANCE_METHODS", "COSINE_SG", "probulator_sharpness", "fibonacci_axes", "sg_eval", "sg_basis",
     "sg_integral", "sg_product", "sg_inner_product", "envmap_samples", "naive_normalization", "fit_naive",
     "fit_least_squares", "fit_nnls", "fit", "fit_envmap", "sg_cosine_exact", "sg_cosine_hill", "sg_cosine_sg",
-    "cosine_table", "irradiance", "ggx_ndf_sg", "ggx_specular",
+    "cosine_table", "irradiance", "ggx_ndf_sg", "ggx_specular", "ggx_warped_weight",
 ]
 
 F64 = torch.float64
@@ -379,9 +379,18 @@ def ggx_specular(normals: torch.Tensor, views: torch.Tensor, alpha: torch.Tensor
     lam_l = torch.as_tensor(float(sharpness), dtype=dt)
     inner = sg_inner_product(r[:, None, :], lam_w[:, None], amp[:, None],
                              axes.to(dt)[None, :, :], lam_l, torch.ones((), dtype=dt))   # [N, K]
-    light = inner @ amplitudes.to(dt)                                        # [N, 3]
+    return ggx_warped_weight(nv, alpha.to(dt), ks, f0, inner @ amplitudes.to(dt))
+
+
+def ggx_warped_weight(nv: torch.Tensor, alpha: torch.Tensor, ks: torch.Tensor, f0: torch.Tensor,
+                      light: torch.Tensor) -> torch.Tensor:
+    """``[N, 3]``: ``k_s F(n.v) G1(r) G1(v) / (4 n.v)`` times ``light`` ``[N, 3]`` (the warped lobe's
+    inner product with the lighting, summed over the SGs), in ``nv``'s dtype; ``nv``, ``alpha``: ``[N]``
+    (``n . v`` > 0; the local view with r on the same cone, Wang et al.'s isotropic simplification);
+    ``ks``, ``f0``: ``[N, 3]``."""
+    dt = nv.dtype
     s = torch.sqrt((1.0 - nv * nv).clamp_min(0.0))
     local_v = torch.stack([s, torch.zeros_like(s), nv], dim=-1)              # v (and r) in the local frame
-    g = ggx_g1(local_v, alpha.to(dt)) * ggx_g1_over_cos(local_v, alpha.to(dt))   # G1(r) G1(v) / (n.v)
+    g = ggx_g1(local_v, alpha) * ggx_g1_over_cos(local_v, alpha)             # G1(r) G1(v) / (n.v)
     F = schlick(f0.to(dt), nv)
     return ks.to(dt) * F * (0.25 * g)[:, None] * light

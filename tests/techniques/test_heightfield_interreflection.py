@@ -59,6 +59,28 @@ def bounce_error(img, resolution: int = 32) -> float:
     return relmse(img - _direct_technique(resolution), ref, gb.mask, ref.radiance - direct.radiance)
 
 
+
+
+def _bounce_inputs(tech, scene, gb, state):
+    """What ``gather_bounce`` takes for the scene's first height field: the field, the pixels, its rows,
+    the incident table (float64), the world directions and the material."""
+    hf = height_fields(scene)[0]
+    px = gb.pixels()
+    rows = (px.instance == hf.obj).nonzero()[:, 0]
+    lin = tech.incident_table(scene, hf, state, torch.float64)
+    world = state["dirs"] @ hf.L.T
+    return hf, px, rows, lin, world / world.norm(dim=-1, keepdim=True), scene.objects[hf.obj].material
+
+def _deep_lambert_plane():
+    """The bump_plane probe as a Lambertian height field at amplitude 0.15 (deep bumps) under a
+    17-degree sun, one bounce."""
+    spec = probing.scene_spec("bump_plane")
+    spec["lights"] = [{"type": "directional", "direction": [-1.0, -0.3, 0.3], "irradiance": [2, 2, 2]}]
+    spec["bounces"] = 1
+    height_map = dict(spec["objects"][0]["material"]["height_map"], amplitude=0.15)
+    spec["objects"][0]["material"] = {"type": "lambert", "kd": [0.8, 0.8, 0.8], "height_map": height_map}
+    return sl.load_scene(spec, base_dir=probing.SCENES)
+
 def test_flat_field_has_no_bounce_and_is_exact():
     """Analytic case: on a flat height field no ray hits, so the image is the exact direct light."""
     spec = probing.scene_spec(PROBE)
@@ -204,12 +226,7 @@ def test_bump_map_scored_against_the_height_field_reference():
     that flat image scores against the new one (6.1e-3). Bounds: x1.5 the measured figure plus the
     noise estimate's own spread (1e-4), below a quarter of the flat image's error, and the mean
     brightness within 3 % (measured BUMP_MEAN)."""
-    spec = probing.scene_spec("bump_plane")
-    spec["lights"] = [{"type": "directional", "direction": [-1.0, -0.3, 0.3], "irradiance": [2, 2, 2]}]
-    spec["bounces"] = 1
-    height_map = dict(spec["objects"][0]["material"]["height_map"], amplitude=0.15)
-    spec["objects"][0]["material"] = {"type": "lambert", "kd": [0.8, 0.8, 0.8], "height_map": height_map}
-    scene = sl.load_scene(spec, base_dir=probing.SCENES)
+    scene = _deep_lambert_plane()
     gb = sl.rasterize(scene, W, H)
     ref = render_reference(scene, gb, spp=64)
     flat = render_reference(scene.with_spec(shadows=False, bounces=0), gb, spp=8)
@@ -248,13 +265,7 @@ def test_lambertian_fast_path_is_the_brdf_sum():
     from techniques.heightfield_interreflection import gather_bounce
 
     tech, scene, gb, state = _small("lambert", torch.float64)
-    hf = height_fields(scene)[0]
-    px = gb.pixels()
-    rows = (px.instance == hf.obj).nonzero()[:, 0]
-    lin = tech.incident_table(scene, hf, state, torch.float64)
-    world = state["dirs"] @ hf.L.T
-    world = world / world.norm(dim=-1, keepdim=True)
-    mat = scene.objects[hf.obj].material
+    hf, px, rows, lin, world, mat = _bounce_inputs(tech, scene, gb, state)
     fast = gather_bounce(hf, px, rows, lin, world, mat, 4.0 * torch.pi / 16)
     slow = gather_bounce(hf, px, rows, lin, world, mat, 4.0 * torch.pi / 16, fast=False)
     assert float(slow.abs().max()) > 0
@@ -292,23 +303,12 @@ def test_lambertian_fast_path_on_a_height_mapped_plane():
     that split the texel cells (block = 7 pixels) as whole."""
     from techniques.heightfield_interreflection import gather_bounce
 
-    spec = probing.scene_spec("bump_plane")
-    spec["lights"] = [{"type": "directional", "direction": [-1.0, -0.3, 0.3], "irradiance": [2, 2, 2]}]
-    spec["bounces"] = 1
-    height_map = dict(spec["objects"][0]["material"]["height_map"], amplitude=0.15)
-    spec["objects"][0]["material"] = {"type": "lambert", "kd": [0.8, 0.8, 0.8], "height_map": height_map}
-    scene = sl.load_scene(spec, base_dir=probing.SCENES)
+    scene = _deep_lambert_plane()
     tech = technique("heightfield_interreflection", directions=16, resolution=8, azimuths=8)
     state = tech.precompute(scene)
     gb = sl.rasterize(scene, 32, 24, dtype=torch.float64)
-    hf = height_fields(scene)[0]
+    hf, px, rows, lin, world, mat = _bounce_inputs(tech, scene, gb, state)
     assert hf.kind == "bump"
-    px = gb.pixels()
-    rows = (px.instance == hf.obj).nonzero()[:, 0]
-    lin = tech.incident_table(scene, hf, state, torch.float64)
-    world = state["dirs"] @ hf.L.T
-    world = world / world.norm(dim=-1, keepdim=True)
-    mat = scene.objects[hf.obj].material
     slow = gather_bounce(hf, px, rows, lin, world, mat, 4.0 * torch.pi / 16, fast=False)
     assert float(slow.abs().max()) > 0
     for block in (None, 7):
