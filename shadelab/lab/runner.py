@@ -774,7 +774,8 @@ def _finish(exp: Experiment, meta: dict, stats: list[dict], status: str, t0: flo
                  "phases": {k: round(v, 3) for k, v in phases.seconds.items()}})
     _write_run_json(exp, meta)
     write_report(exp.out_dir)
+    # the report's own time joins the phases afterwards; "seconds" stays what the page says, so that
+    # regenerating the page from run.json (``shadelab report``) gives the same page
     meta["phases"]["report"] = round(time.perf_counter() - t_report, 3)
-    meta["seconds"] = round(time.perf_counter() - t0, 3)
     _write_run_json(exp, meta)
     return rows
