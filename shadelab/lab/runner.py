@@ -108,27 +108,25 @@ class _Phases:
 
     def __init__(self):
         self.seconds = dict.fromkeys(PHASES, 0.0)
-        self._open: list[list] = []           # [name, seconds claimed by inner phases]
+        self._claimed: list[float] = []       # per open phase, the seconds inner phases took of it
 
     @contextlib.contextmanager
     def __call__(self, name: str):
-        entry = [name, 0.0]
-        self._open.append(entry)
+        self._claimed.append(0.0)
         t0 = time.perf_counter()
         try:
             yield
         finally:
             elapsed = time.perf_counter() - t0
-            self._open.pop()
-            self.seconds[name] += elapsed - entry[1]
-            if self._open:
-                self._open[-1][1] += elapsed
+            self.seconds[name] += elapsed - self._claimed.pop()
+            if self._claimed:
+                self._claimed[-1] += elapsed
 
     def move(self, name: str, seconds: float) -> None:
         """Count ``seconds`` of the innermost open phase as ``name`` instead."""
         self.seconds[name] += seconds
-        if self._open:
-            self._open[-1][1] += seconds
+        if self._claimed:
+            self._claimed[-1] += seconds
 
     def add(self, other: dict) -> None:
         for k, v in other.items():
@@ -761,7 +759,7 @@ def _finish(exp: Experiment, meta: dict, stats: list[dict], status: str, t0: flo
     """results.csv, results.md, the plots, run.json with the run's end and its phases, and the report;
     returns the rows."""
     phases = _Phases()
-    phases.move("load", meta.get("loaded_s", 0.0))
+    phases.add({"load": meta.get("loaded_s", 0.0)})
     for s in stats:
         phases.add(s.get("phases", {}))
     with phases("outputs"):
